@@ -1,0 +1,39 @@
+# Two commands matter: `make demo` (the main job) and `make test`. Both build .venv when missing.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+export HF_HUB_OFFLINE ?= 1
+export TOKENIZERS_PARALLELISM ?= false
+
+.PHONY: venv test test-slow demo lint lock bench clean
+
+$(VENV)/.complete: requirements.lock pyproject.toml scripts/setup_venv.sh
+	./scripts/setup_venv.sh
+
+venv: $(VENV)/.complete
+
+test: venv
+	$(PY) -m pytest -q tests
+
+test-slow: venv
+	$(PY) -m pytest -q -m slow tests
+
+demo: venv
+	$(PY) -m eval.demo
+
+bench: venv
+	$(PY) -m eval.bench_policy
+
+lint: venv
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+
+lock: venv
+	@echo "# Exact versions resolved on this machine class (Linux x86_64, CPython 3.12) from pyproject.toml." > requirements.lock.new
+	@echo "# scripts/setup_venv.sh installs from this file; its hash keys the cached virtual environment." >> requirements.lock.new
+	@echo "# Regenerate: make lock" >> requirements.lock.new
+	$(VENV)/bin/pip freeze --exclude-editable | grep -v '^lerobot_policy_vip' >> requirements.lock.new
+	mv requirements.lock.new requirements.lock
+
+clean:
+	rm -rf outputs .pytest_cache

@@ -1,0 +1,202 @@
+"""Configuration of the ViP policy (paper III-B, III-C), registered in LeRobot as ``--policy.type=vip``.
+
+Symbols of the paper and their fields:
+
+| paper                         | here                                                        |
+|-------------------------------|-------------------------------------------------------------|
+| f_theta (video encoder)       | ``encoder_path`` (a saved :class:`VideoEncoder`)            |
+| e^r = f_theta(x^r) per episode| dataset feature ``observation.video_embedding`` (D,)        |
+| D^e (library of e^r_i)        | built from the training dataset, saved in the preprocessor  |
+| d (similarity)                | ``similarity`` ("cosine")                                   |
+| k (nearest neighbours)        | ``knn_k`` ("1%" of the library, or a count "10")           |
+| x^h (human prompt video)      | ``prompt_video`` or ``prompt_set`` (task name -> video)     |
+| pi_phi(a | s, e)              | :class:`ViPPolicy` (Gaussian head, -log-likelihood loss)    |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.optim.optimizers import AdamWConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+from lerobot_vip.embedding_library import SIMILARITIES, KnnK
+
+OBS_VIDEO_EMBEDDING = "observation.video_embedding"
+
+
+@PreTrainedConfig.register_subclass("vip")
+@dataclass
+class ViPConfig(PreTrainedConfig):
+    """ViP: a behaviour-cloning policy conditioned on a video embedding, prompted by human videos.
+
+    Args:
+        n_obs_steps: observation steps given to the policy; ViP uses the current step only.
+        chunk_size: actions predicted per forward pass (1 = one action per step, as in the paper).
+        n_action_steps: actions executed from each predicted chunk before predicting again
+            (<= chunk_size).
+        use_images: use the dataset's camera features through an image encoder trained end to end
+            (paper, TableTop). False gives the state-only policy.
+        use_env_state: also feed ``observation.environment_state`` when the dataset has it (a privileged
+            simulator state; off by default so results stay comparable to image-based ViP).
+        image_channels: channels of the convolutional image encoder's four layers.
+        image_feature_dim: size of each camera's feature after the image encoder.
+        hidden_dim / n_hidden_layers: the MLP trunk over [image features, state, embedding].
+        embedding_dropout: dropout on the video embedding during training (robustness to translated
+            embeddings, which are means of k neighbours and so lie off the training points).
+        log_std_min / log_std_max: bounds on the Gaussian head's log standard deviation.
+        sample_actions: sample a ~ pi(.|s, e) at inference instead of taking the mean.
+        embedding_dim: D; 0 means "read it from the dataset's observation.video_embedding feature".
+        knn_k: k of the k-NN translation: "1%" of the library (paper: 1% TableTop, 0.5% Kitchen),
+            a fraction "0.01" or a count "10".
+        similarity: d in the k-NN search ("cosine" as in the paper, or "dot").
+        encoder_path: directory or Hub id of the video encoder f_theta used to embed prompt videos. It
+            must be the encoder that embedded the training dataset.
+        prompt_video: one prompt video (file, .npy or frame folder) used for every episode and task.
+        prompt_set: JSON file mapping task names to prompt videos (a path or a list of paths, relative to
+            the JSON file); the env's task name picks the prompt at evaluation time.
+        prompt_index: which video to use when a prompt-set entry lists several.
+    """
+
+    # Inputs / outputs
+    n_obs_steps: int = 1
+    chunk_size: int = 1
+    n_action_steps: int = 1
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.MEAN_STD,
+            "STATE": NormalizationMode.MEAN_STD,
+            "ENV": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MIN_MAX,
+        }
+    )
+
+    # Architecture
+    use_images: bool = True
+    use_env_state: bool = False
+    image_channels: tuple[int, ...] = (32, 64, 64, 64)
+    image_feature_dim: int = 64
+    hidden_dim: int = 256
+    n_hidden_layers: int = 3
+    embedding_dropout: float = 0.0
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    sample_actions: bool = False
+    embedding_dim: int = 0
+
+    # Retrieval (prompt-video preprocessor)
+    knn_k: str = "1%"
+    similarity: str = "cosine"
+    encoder_path: str | None = None
+    prompt_video: str | None = None
+    prompt_set: str | None = None
+    prompt_index: int = 0
+
+    # Training presets
+    optimizer_lr: float = 3e-4
+    optimizer_weight_decay: float = 1e-6
+    optimizer_grad_clip_norm: float = 10.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.chunk_size < 1:
+            raise ValueError(f"ViPConfig.chunk_size must be >= 1, got {self.chunk_size}.")
+        if not 1 <= self.n_action_steps <= self.chunk_size:
+            raise ValueError(
+                f"ViPConfig.n_action_steps must be in [1, chunk_size={self.chunk_size}], got {self.n_action_steps}."
+            )
+        if self.n_obs_steps != 1:
+            raise ValueError(f"ViPConfig.n_obs_steps must be 1 (the policy sees the current step), got {self.n_obs_steps}.")
+        if self.similarity not in SIMILARITIES:
+            raise ValueError(f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {SIMILARITIES}.")
+        KnnK.parse(self.knn_k)  # raises with the accepted forms
+        if self.prompt_video and self.prompt_set:
+            raise ValueError("Set either ViPConfig.prompt_video or ViPConfig.prompt_set, not both.")
+        if self.prompt_index < 0:
+            raise ValueError(f"ViPConfig.prompt_index must be >= 0, got {self.prompt_index}.")
+        if not self.log_std_min < self.log_std_max:
+            raise ValueError(
+                f"ViPConfig.log_std_min ({self.log_std_min}) must be below log_std_max ({self.log_std_max})."
+            )
+        if not 0.0 <= self.embedding_dropout < 1.0:
+            raise ValueError(f"ViPConfig.embedding_dropout must be in [0, 1), got {self.embedding_dropout}.")
+        if len(self.image_channels) == 0:
+            raise ValueError("ViPConfig.image_channels must list at least one layer width.")
+
+    @property
+    def knn(self) -> KnnK:
+        return KnnK.parse(self.knn_k)
+
+    # --- LeRobot hooks ---------------------------------------------------------------------------------
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def video_embedding_feature(self):
+        return (self.input_features or {}).get(OBS_VIDEO_EMBEDDING)
+
+    def validate_features(self) -> None:
+        features = self.input_features or {}
+        if OBS_VIDEO_EMBEDDING not in features:
+            raise ValueError(
+                f"The ViP policy needs the per-episode video embedding '{OBS_VIDEO_EMBEDDING}' among its inputs, "
+                f"but the dataset provides {sorted(features)}. Embed the dataset's episodes first: "
+                "python -m dataset_builders.embed_dataset --repo-id ... --encoder ..."
+            )
+        dim = features[OBS_VIDEO_EMBEDDING].shape[-1]
+        if self.embedding_dim == 0:
+            self.embedding_dim = int(dim)
+        elif self.embedding_dim != dim:
+            raise ValueError(
+                f"ViPConfig.embedding_dim={self.embedding_dim} but the dataset's '{OBS_VIDEO_EMBEDDING}' has dimension "
+                f"{dim}; drop --policy.embedding_dim or re-embed the dataset with a {self.embedding_dim}-d encoder."
+            )
+        if self.use_images and not self.image_features and OBS_STATE not in features:
+            raise ValueError(
+                "The ViP policy has neither camera features nor 'observation.state' to observe the robot; "
+                f"the dataset provides {sorted(features)}."
+            )
+        if not self.use_images and OBS_STATE not in features and not (self.use_env_state and OBS_ENV_STATE in features):
+            raise ValueError(
+                "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
+                "'observation.environment_state' with use_env_state=True) in the dataset."
+            )
+        if self.output_features and ACTION not in self.output_features:
+            raise ValueError(f"The ViP policy predicts '{ACTION}', which the dataset does not provide.")
+
+    @property
+    def used_image_keys(self) -> list[str]:
+        return sorted(self.image_features) if self.use_images else []
+
+    @property
+    def used_state_keys(self) -> list[str]:
+        """Vector inputs of the trunk besides the embedding, in a fixed order."""
+        features = self.input_features or {}
+        keys = [OBS_STATE] if OBS_STATE in features else []
+        if self.use_env_state and OBS_ENV_STATE in features:
+            keys.append(OBS_ENV_STATE)
+        return keys
+
+    def state_input_dim(self) -> int:
+        return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys)

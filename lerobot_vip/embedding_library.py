@@ -1,0 +1,172 @@
+"""The library of robot embeddings D^e and k-NN translation of a prompt embedding (paper III-C).
+
+D^e = (e^r_i = f_theta(x^r_i))_i holds one embedding per robot training episode. A prompt embedding
+e^h (from a human video) is translated to a robot embedding by nearest-neighbour regression:
+d_i = d(e^h, e^r_i) for every i, then e^r = mean of the k entries with the highest similarity.
+
+Search is exact, in torch, in chunks (no (N, D) temporary beyond one chunk), which is fast enough
+for millions of entries on a CPU; :class:`EmbeddingLibrary` is the one place an approximate index
+would plug in (``topk``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+SIMILARITIES = ("cosine", "dot")
+
+
+@dataclass(frozen=True)
+class KnnK:
+    """k, as a fraction of the library size (paper: 1% TableTop, 0.5% Kitchen) or as a count."""
+
+    value: float
+    is_fraction: bool
+
+    @classmethod
+    def parse(cls, spec: str | int | float) -> KnnK:
+        """``"1%"`` -> 1% of the library; ``"10"`` or ``10`` -> 10 entries; ``"0.01"`` -> 1%."""
+        text = str(spec).strip()
+        match = re.fullmatch(r"([0-9]*\.?[0-9]+)\s*%", text)
+        try:
+            if match:
+                k = cls(float(match.group(1)) / 100.0, True)
+            elif re.fullmatch(r"[0-9]+", text):
+                k = cls(float(int(text)), False)
+            else:
+                value = float(text)
+                k = cls(value, True) if 0 < value < 1 else cls(value, False)
+                if not k.is_fraction and value != int(value):
+                    raise ValueError
+        except ValueError:
+            raise ValueError(
+                f"knn_k={spec!r} is not a valid k: use a percentage of the library ('1%'), a fraction in (0, 1) "
+                "('0.01') or a positive integer count ('10')."
+            ) from None
+        if k.value <= 0 or (k.is_fraction and k.value > 1):
+            raise ValueError(f"knn_k={spec!r} must be > 0 (and a fraction at most 100%); got {k.value}.")
+        return k
+
+    def resolve(self, library_size: int) -> int:
+        """The number of neighbours for a library of ``library_size``: at least 1, at most the library."""
+        k = math.ceil(self.value * library_size) if self.is_fraction else int(self.value)
+        return max(1, min(k, library_size))
+
+
+class EmbeddingLibrary:
+    """D^e: N robot embeddings of dimension D, with exact top-k search.
+
+    Args:
+        embeddings: (N, D) float tensor, e^r_i in row i.
+        episode_index: (N,) int tensor, the dataset episode each row came from (for inspection).
+        similarity: "cosine" (default, the paper's d) or "dot".
+    """
+
+    def __init__(self, embeddings: torch.Tensor, episode_index: torch.Tensor | None = None, similarity: str = "cosine"):
+        if embeddings.ndim != 2 or embeddings.shape[0] == 0:
+            raise ValueError(f"The embedding library must be a non-empty (N, D) matrix, got shape {tuple(embeddings.shape)}.")
+        if similarity not in SIMILARITIES:
+            raise ValueError(f"similarity={similarity!r} is not supported; choose one of {SIMILARITIES}.")
+        self.embeddings = embeddings.float().contiguous()  # (N, D)
+        self.episode_index = (
+            torch.arange(len(embeddings)) if episode_index is None else episode_index.long().contiguous()
+        )
+        self.similarity = similarity
+        # Unit-norm copy for cosine search; computed once.
+        self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
+
+    def __len__(self) -> int:
+        return self.embeddings.shape[0]
+
+    @property
+    def dim(self) -> int:
+        return self.embeddings.shape[1]
+
+    def scores(self, query: torch.Tensor) -> torch.Tensor:
+        """d(e^h, e^r_i) for every entry: (Q, D) or (D,) -> (Q, N) or (N,)."""
+        single = query.ndim == 1
+        q = self._prepare(query)
+        s = q @ self._keys.T
+        return s[0] if single else s
+
+    def topk(self, query: torch.Tensor, k: int, chunk_size: int = 262_144) -> tuple[torch.Tensor, torch.Tensor]:
+        """Indices and scores of the k most similar entries, best first: (Q, k) each (or (k,) for a (D,) query)."""
+        single = query.ndim == 1
+        q = self._prepare(query)  # (Q, D)
+        k = max(1, min(int(k), len(self)))
+        best_scores, best_idx = None, None
+        for start in range(0, len(self), chunk_size):
+            s = q @ self._keys[start : start + chunk_size].T  # (Q, chunk)
+            kk = min(k, s.shape[1])
+            cs, ci = torch.topk(s, kk, dim=1)
+            ci = ci + start
+            if best_scores is None:
+                best_scores, best_idx = cs, ci
+            else:
+                merged_s = torch.cat([best_scores, cs], dim=1)
+                merged_i = torch.cat([best_idx, ci], dim=1)
+                best_scores, order = torch.topk(merged_s, k, dim=1)
+                best_idx = torch.gather(merged_i, 1, order)
+        if single:
+            return best_idx[0], best_scores[0]
+        return best_idx, best_scores
+
+    def translate(self, query: torch.Tensor, k: int | KnnK) -> torch.Tensor:
+        """e^r = (1/k) sum of the top-k library embeddings for e^h: (D,) -> (D,), (Q, D) -> (Q, D)."""
+        k_count = k.resolve(len(self)) if isinstance(k, KnnK) else int(k)
+        if k_count <= 0:
+            raise ValueError(f"k must be positive, got {k_count}.")
+        idx, _ = self.topk(query, k_count)
+        return self.embeddings[idx].mean(dim=-2)
+
+    def _prepare(self, query: torch.Tensor) -> torch.Tensor:
+        q = torch.as_tensor(query, dtype=torch.float32)
+        q = q[None] if q.ndim == 1 else q
+        if q.shape[-1] != self.dim:
+            raise ValueError(
+                f"Prompt embedding has dimension {q.shape[-1]} but the library holds {self.dim}-dimensional robot "
+                "embeddings; use the same encoder for the prompt as for the dataset."
+            )
+        return F.normalize(q, dim=-1) if self.similarity == "cosine" else q
+
+    # --- building from a LeRobotDataset -----------------------------------------------------------------
+    @classmethod
+    def from_dataset_root(cls, root: str | Path, key: str, similarity: str = "cosine") -> EmbeddingLibrary:
+        """Read one embedding per episode from a LeRobotDataset's data files (v3 layout: data/*/*.parquet).
+
+        The embedding must be constant within each episode (it describes the whole trajectory x^r_i).
+        """
+        import pyarrow.parquet as pq
+
+        files = sorted(Path(root).glob("data/*/*.parquet"))
+        if not files:
+            raise FileNotFoundError(f"No data parquet files under '{root}/data': not a LeRobotDataset root.")
+        per_episode: dict[int, np.ndarray] = {}
+        for file in files:
+            schema_names = pq.read_schema(file).names
+            if key not in schema_names:
+                raise KeyError(
+                    f"The dataset at '{root}' has no '{key}' column. Embed its episodes first: "
+                    "python -m dataset_builders.embed_dataset --help."
+                )
+            table = pq.read_table(file, columns=["episode_index", key])
+            episodes = table.column("episode_index").to_numpy()
+            values = np.stack(table.column(key).to_numpy(zero_copy_only=False)).astype(np.float32)
+            for ep in np.unique(episodes):
+                rows = values[episodes == ep]
+                if np.abs(rows - rows[0]).max() > 1e-5:
+                    raise ValueError(
+                        f"'{key}' varies within episode {ep} of '{root}'; it must be one embedding per episode "
+                        "(the same value on every frame)."
+                    )
+                per_episode[int(ep)] = rows[0]
+        order = sorted(per_episode)
+        embeddings = torch.from_numpy(np.stack([per_episode[e] for e in order]))
+        return cls(embeddings, torch.tensor(order), similarity=similarity)

@@ -1,0 +1,194 @@
+"""The ViP policy pi_phi(a | s, e) (paper III-B): behaviour cloning conditioned on a video embedding.
+
+Training minimises L_pi(phi) = -E_{s, a, x^r ~ D^r} log pi_phi(a | s, f_theta(x^r)); the embedding
+e^r = f_theta(x^r) of the whole episode arrives precomputed as ``observation.video_embedding``. At
+inference the prompt-video preprocessor (processor_vip.py) writes the k-NN translation of the human
+prompt into the same key, so the policy never sees a human embedding.
+
+    camera images (B, 3, H, W) ──> ViPImageEncoder (conv x4, spatial softmax) ──> (B, F) per camera ─┐
+    observation.state (B, S) [+ environment_state] ─────────────────────────────────────────────────┤
+    observation.video_embedding e (B, D) ──> dropout (train) ───────────────────────────────────────┤
+                                                                                                      v
+                                              MLP trunk (hidden_dim x n_hidden_layers, Mish) ──> h (B, H)
+                                                                                                      v
+                                  Gaussian head: mean (B, chunk, A), log_std (B, chunk, A) in [min, max]
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION
+from torch import Tensor, nn
+
+from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
+
+
+class ViPPolicy(PreTrainedPolicy):
+    """Video-conditioned policy (Chane-Sane, Schmid, Laptev, ICRA 2023), LeRobot interface."""
+
+    config_class = ViPConfig
+    name = "vip"
+
+    def __init__(self, config: ViPConfig, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = ViPModel(config)
+        # Lets CLI overrides of a loaded checkpoint (--policy.prompt_set=...) reach its saved preprocessor.
+        from lerobot_vip.processor_vip import publish_policy_retrieval_settings
+
+        publish_policy_retrieval_settings(config)
+        self.reset()
+
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        """Call at every environment reset: drops queued actions."""
+        self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """(B, chunk_size, A) actions: the Gaussian's mean, or a sample if ``sample_actions``."""
+        self.eval()
+        mean, log_std = self.model(batch)
+        if self.config.sample_actions:
+            return mean + log_std.exp() * torch.randn_like(mean)
+        return mean
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """One action (B, A) per call; a new chunk is predicted when the queue of n_action_steps runs out."""
+        self.eval()
+        if len(self._action_queue) == 0:
+            chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]  # (B, n, A)
+            self._action_queue.extend(chunk.transpose(0, 1))
+        return self._action_queue.popleft()
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """Negative log-likelihood of the dataset's action chunk under pi(. | s, e); padded steps are masked."""
+        mean, log_std = self.model(batch)  # (B, chunk, A) each
+        target = batch[ACTION]
+        if target.ndim == 2:  # chunk_size == 1 and no time axis
+            target = target[:, None]
+        nll = gaussian_nll(target, mean, log_std)  # (B, chunk, A)
+        valid = torch.ones(nll.shape[:2], dtype=nll.dtype, device=nll.device)
+        if "action_is_pad" in batch:
+            valid = (~batch["action_is_pad"]).to(nll.dtype).reshape(nll.shape[:2])
+        per_step = nll.sum(-1)  # (B, chunk): log-likelihood of the full action vector
+        loss = (per_step * valid).sum() / valid.sum().clamp(min=1)
+        with torch.no_grad():
+            mse = (((target - mean) ** 2).mean(-1) * valid).sum() / valid.sum().clamp(min=1)
+        return loss, {"nll": loss.item(), "action_mse": mse.item(), "mean_std": log_std.exp().mean().item()}
+
+
+class ViPSpatialSoftmax(nn.Module):
+    """Expected (x, y) image coordinates of each feature map: (B, C, H, W) -> (B, 2C)."""
+
+    def forward(self, features: Tensor) -> Tensor:
+        b, c, h, w = features.shape
+        attention = features.flatten(2).softmax(-1)  # (B, C, H*W)
+        ys = torch.linspace(-1, 1, h, device=features.device, dtype=features.dtype)
+        xs = torch.linspace(-1, 1, w, device=features.device, dtype=features.dtype)
+        grid_y, grid_x = torch.meshgrid(ys, xs, indexing="ij")
+        grid = torch.stack([grid_x.reshape(-1), grid_y.reshape(-1)], dim=-1)  # (H*W, 2)
+        return (attention @ grid).reshape(b, 2 * c)
+
+
+class ViPImageEncoder(nn.Module):
+    """A small conv net trained end to end with the policy (paper, TableTop): (B, 3, H, W) -> (B, F).
+
+    Four 3x3 convolutions (the first with stride 2) with group norm, then spatial-softmax keypoints
+    and global average features, projected to F = image_feature_dim.
+    """
+
+    def __init__(self, channels: tuple[int, ...], feature_dim: int):
+        super().__init__()
+        layers: list[nn.Module] = []
+        in_ch = 3
+        for i, out_ch in enumerate(channels):
+            layers += [
+                nn.Conv2d(in_ch, out_ch, 3, stride=2 if i < 2 else 1, padding=1),
+                nn.GroupNorm(min(8, out_ch), out_ch),
+                nn.Mish(),
+            ]
+            in_ch = out_ch
+        self.conv = nn.Sequential(*layers)
+        self.keypoints = ViPSpatialSoftmax()
+        self.out = nn.Sequential(nn.Linear(3 * in_ch, feature_dim), nn.LayerNorm(feature_dim), nn.Mish())
+
+    def forward(self, images: Tensor) -> Tensor:
+        maps = self.conv(images)  # (B, C, H/4, W/4)
+        pooled = maps.mean(dim=(2, 3))  # (B, C)
+        return self.out(torch.cat([self.keypoints(maps), pooled], dim=-1))
+
+
+class ViPModel(nn.Module):
+    """The network behind :class:`ViPPolicy`: inputs dict -> Gaussian (mean, log_std), each (B, chunk, A)."""
+
+    def __init__(self, config: ViPConfig):
+        super().__init__()
+        self.config = config
+        self.image_keys = config.used_image_keys
+        self.state_keys = config.used_state_keys
+        self.action_dim = int(config.action_feature.shape[-1])
+        self.image_encoders = nn.ModuleDict(
+            {
+                key.replace(".", "_"): ViPImageEncoder(tuple(config.image_channels), config.image_feature_dim)
+                for key in self.image_keys
+            }
+        )
+        in_dim = len(self.image_keys) * config.image_feature_dim + config.state_input_dim() + config.embedding_dim
+        layers: list[nn.Module] = []
+        for _ in range(config.n_hidden_layers):
+            layers += [nn.Linear(in_dim, config.hidden_dim), nn.LayerNorm(config.hidden_dim), nn.Mish()]
+            in_dim = config.hidden_dim
+        self.trunk = nn.Sequential(*layers)
+        self.embedding_dropout = nn.Dropout(config.embedding_dropout)
+        self.mean_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
+        self.log_std_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        if OBS_VIDEO_EMBEDDING not in batch:
+            raise KeyError(
+                f"The batch has no '{OBS_VIDEO_EMBEDDING}'. At inference the ViP preprocessor writes it from the "
+                "prompt video: load the policy's saved preprocessor, and give it a prompt (--policy.prompt_video or "
+                "--policy.prompt_set) or an observation that already carries an embedding."
+            )
+        embedding = batch[OBS_VIDEO_EMBEDDING]
+        if embedding.ndim == 3:  # (B, 1, D) when an observation time axis is present
+            embedding = embedding[:, -1]
+        if embedding.shape[-1] != self.config.embedding_dim:
+            raise ValueError(
+                f"'{OBS_VIDEO_EMBEDDING}' has dimension {embedding.shape[-1]} but this policy was trained on "
+                f"{self.config.embedding_dim}-d embeddings; use the encoder the training dataset was embedded with."
+            )
+        parts = [self._last_step(batch[key]) for key in self.state_keys]
+        for key in self.image_keys:
+            parts.append(self.image_encoders[key.replace(".", "_")](self._last_step(batch[key], image=True)))
+        parts.append(self.embedding_dropout(embedding))
+        h = self.trunk(torch.cat(parts, dim=-1))
+        b = h.shape[0]
+        mean = self.mean_head(h).view(b, self.config.chunk_size, self.action_dim)
+        log_std = self.log_std_head(h).view(b, self.config.chunk_size, self.action_dim)
+        # Soft clamp keeps gradients alive at the bounds (as in SAC/TD-MPC implementations).
+        lo, hi = self.config.log_std_min, self.config.log_std_max
+        log_std = lo + 0.5 * (hi - lo) * (torch.tanh(log_std) + 1)
+        return mean, log_std
+
+    @staticmethod
+    def _last_step(x: Tensor, image: bool = False) -> Tensor:
+        """Drop an observation time axis if present: (B, T, ...) -> (B, ...)."""
+        if (image and x.ndim == 5) or (not image and x.ndim == 3):
+            return x[:, -1]
+        return x
+
+
+def gaussian_nll(target: Tensor, mean: Tensor, log_std: Tensor) -> Tensor:
+    """Elementwise -log N(target | mean, exp(log_std)^2)."""
+    return 0.5 * ((target - mean) / log_std.exp()) ** 2 + log_std + 0.5 * math.log(2 * math.pi)
+

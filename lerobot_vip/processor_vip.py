@@ -1,0 +1,272 @@
+"""Pre/post-processors of the ViP policy, with the prompt-video retrieval step (paper III-C).
+
+Preprocessor: rename -> add batch dim -> **ViPPromptRetrievalStep** -> device -> normalise.
+Postprocessor: unnormalise -> cpu.
+
+The retrieval step turns a human prompt video x^h into the robot embedding the policy was trained
+on: e^h = f_theta(x^h), then e^r = mean of the k library entries most similar to e^h (k-NN
+regression over D^e, the per-episode embeddings of the training dataset). It writes e^r into
+``observation.video_embedding`` of every observation. The library D^e is the step's state and is
+saved with the checkpoint (``policy_preprocessor_step_*_vip_prompt_retrieval.safetensors``), so a
+checkpoint published to the Hub carries it; the encoder travels as a reference (path or Hub id).
+
+Normalisation runs after retrieval, so the translated embedding is normalised exactly like the
+dataset embeddings were during training.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
+from lerobot.processor import (
+    PolicyAction,
+    PolicyProcessorPipeline,
+    ProcessorStep,
+    ProcessorStepRegistry,
+)
+from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+from lerobot.lerobot_types import EnvTransition, TransitionKey
+
+from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
+from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
+from lerobot_vip.prompts import PromptSet, PromptSetError
+from lerobot_vip.video_io import read_video
+
+logger = logging.getLogger(__name__)
+
+RETRIEVAL_SETTINGS = ("encoder_path", "prompt_video", "prompt_set", "prompt_index", "knn_k", "similarity")
+
+# Retrieval settings of the most recently built ViPPolicy in this process. `lerobot-eval --policy.path=...
+# --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the saved
+# preprocessor, whose step config was frozen at training time; the step reads these so the CLI wins.
+_ACTIVE_POLICY_SETTINGS: dict[str, Any] = {}
+
+
+def publish_policy_retrieval_settings(config: ViPConfig) -> None:
+    """Called by ViPPolicy.__init__: make its prompt/encoder settings visible to retrieval steps."""
+    _ACTIVE_POLICY_SETTINGS.clear()
+    _ACTIVE_POLICY_SETTINGS.update({name: getattr(config, name) for name in RETRIEVAL_SETTINGS})
+
+
+@ProcessorStepRegistry.register(name="vip_prompt_retrieval")
+@dataclass
+class ViPPromptRetrievalStep(ProcessorStep):
+    """Write the k-NN robot embedding e^r for the prompt video into every observation.
+
+    - An observation that already has ``observation.video_embedding`` passes through unchanged (training
+      batches, oracle or robot-video prompts).
+    - Otherwise the prompt comes from ``prompt_set`` (looked up by the transition's ``task``) or
+      ``prompt_video``; it is encoded once and its translation cached per video file.
+
+    Attributes:
+        embedding_dim: D, the policy's embedding size (checked against library and encoder).
+        knn_k: "1%" (fraction of the library), "0.01" or a count "10".
+        similarity: "cosine" or "dot".
+        encoder_path: directory or Hub id of f_theta; loaded on first use.
+        prompt_video / prompt_set / prompt_index: where x^h comes from (see lerobot_vip.prompts).
+        use_policy_settings: prefer the retrieval settings of the ViPPolicy built in this process (so
+            CLI overrides of a loaded checkpoint reach the saved step).
+        library: D^e, built from the training dataset; saved as the step's state.
+    """
+
+    embedding_dim: int = 0
+    knn_k: str = "1%"
+    similarity: str = "cosine"
+    encoder_path: str | None = None
+    prompt_video: str | None = None
+    prompt_set: str | None = None
+    prompt_index: int = 0
+    use_policy_settings: bool = True
+    library: EmbeddingLibrary | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self._encoder = None
+        self._encoder_loaded_from: str | None = None
+        self._cache: dict[tuple, torch.Tensor] = {}
+        KnnK.parse(self.knn_k)
+        if self.library is not None:
+            self._check_library_dim(self.library)
+
+    # --- settings -------------------------------------------------------------------------------------
+    def settings(self) -> dict[str, Any]:
+        own = {name: getattr(self, name) for name in RETRIEVAL_SETTINGS}
+        if self.use_policy_settings and _ACTIVE_POLICY_SETTINGS:
+            own.update({k: v for k, v in _ACTIVE_POLICY_SETTINGS.items() if v is not None})
+        return own
+
+    # --- ProcessorStep API ----------------------------------------------------------------------------
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        observation = transition.get(TransitionKey.OBSERVATION)
+        if observation is None or OBS_VIDEO_EMBEDDING in observation:
+            return transition
+        batch_size = _batch_size(observation)
+        complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
+        tasks = complementary.get("task")
+        if isinstance(tasks, str) or tasks is None:
+            tasks = [tasks] * batch_size
+        if len(tasks) != batch_size:
+            raise ValueError(f"Got {len(tasks)} task names for a batch of {batch_size} observations.")
+        embeddings = torch.stack([self.embedding_for_task(task) for task in tasks])  # (B, D)
+        observation = dict(observation)
+        observation[OBS_VIDEO_EMBEDDING] = embeddings
+        new_transition = dict(transition)
+        new_transition[TransitionKey.OBSERVATION] = observation
+        return new_transition
+
+    def embedding_for_task(self, task: str | None) -> torch.Tensor:
+        """e^r (D,) for the prompt of ``task`` (or the single prompt video)."""
+        s = self.settings()
+        video_path = self._prompt_path(task, s)
+        key = (str(video_path), s["knn_k"], s["similarity"], s["encoder_path"])
+        if key not in self._cache:
+            self._cache[key] = self.translate_video(video_path, s)
+        return self._cache[key]
+
+    def translate_video(self, video_path: str | Path, s: dict[str, Any] | None = None) -> torch.Tensor:
+        """Encode a prompt video and return its k-NN translation in the library (D,)."""
+        s = s or self.settings()
+        library = self._require_library(s["similarity"])
+        encoder = self._get_encoder(s["encoder_path"])
+        frames = read_video(video_path)
+        prompt_embedding = torch.from_numpy(encoder.encode(frames, source=f"prompt video '{video_path}'"))
+        k = KnnK.parse(s["knn_k"]).resolve(len(library))
+        logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
+        return library.translate(prompt_embedding, k)
+
+    def get_config(self) -> dict[str, Any]:
+        return {
+            "embedding_dim": self.embedding_dim,
+            "knn_k": self.knn_k,
+            "similarity": self.similarity,
+            "encoder_path": self.encoder_path,
+            "prompt_video": self.prompt_video,
+            "prompt_set": self.prompt_set,
+            "prompt_index": self.prompt_index,
+            "use_policy_settings": self.use_policy_settings,
+        }
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        if self.library is None:
+            return {}
+        return {"library_embeddings": self.library.embeddings, "library_episode_index": self.library.episode_index}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        if "library_embeddings" not in state:
+            self.library = None
+            return
+        library = EmbeddingLibrary(
+            state["library_embeddings"], state.get("library_episode_index"), similarity=self.similarity
+        )
+        self._check_library_dim(library)
+        self.library = library
+        self._cache.clear()
+
+    def reset(self) -> None:
+        """Kept between episodes on purpose: the translation of a prompt does not change."""
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        obs = dict(features.get(PipelineFeatureType.OBSERVATION, {}))
+        obs.setdefault(OBS_VIDEO_EMBEDDING, PolicyFeature(type=FeatureType.STATE, shape=(self.embedding_dim,)))
+        return {**features, PipelineFeatureType.OBSERVATION: obs}
+
+    # --- helpers --------------------------------------------------------------------------------------
+    def _prompt_path(self, task: str | None, s: dict[str, Any]) -> Path:
+        if s["prompt_set"]:
+            if task is None:
+                raise PromptSetError(
+                    "A prompt set is configured but the observation carries no 'task' name to look it up; "
+                    "pass the task (lerobot-eval does this from the env) or use --policy.prompt_video."
+                )
+            return PromptSet.from_json(s["prompt_set"]).video_for(task, int(s["prompt_index"]))
+        if s["prompt_video"]:
+            return Path(s["prompt_video"]).expanduser()
+        raise ValueError(
+            f"The observation has no '{OBS_VIDEO_EMBEDDING}' and no prompt is configured. Pass a human prompt video "
+            "(--policy.prompt_video=PATH) or a prompt set mapping task names to videos (--policy.prompt_set=JSON)."
+        )
+
+    def _require_library(self, similarity: str) -> EmbeddingLibrary:
+        if self.library is None or len(self.library) == 0:
+            raise ValueError(
+                "The ViP preprocessor has no embedding library: build the processors with the training dataset's "
+                "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
+            )
+        if self.library.similarity != similarity:
+            self.library = EmbeddingLibrary(self.library.embeddings, self.library.episode_index, similarity)
+        return self.library
+
+    def _get_encoder(self, encoder_path: str | None):
+        from lerobot_vip.encoders import load_video_encoder
+
+        if not encoder_path:
+            raise ValueError(
+                "No video encoder configured to embed the prompt video: pass --policy.encoder_path=DIR_OR_HUB_ID, "
+                "the encoder that embedded the training dataset."
+            )
+        if self._encoder is None or self._encoder_loaded_from != encoder_path:
+            self._encoder = load_video_encoder(encoder_path, expected_dim=self.embedding_dim or None)
+            self._encoder_loaded_from = encoder_path
+        return self._encoder
+
+    def _check_library_dim(self, library: EmbeddingLibrary) -> None:
+        if self.embedding_dim and library.dim != self.embedding_dim:
+            raise ValueError(
+                f"The embedding library holds {library.dim}-d embeddings but the policy uses {self.embedding_dim}-d "
+                "ones; the library and the policy must come from the same dataset."
+            )
+
+
+def _batch_size(observation: dict[str, Any]) -> int:
+    for key, value in observation.items():
+        if isinstance(value, torch.Tensor) and value.ndim >= 1:
+            return int(value.shape[0])
+    raise ValueError(f"Cannot infer the batch size from observation keys {sorted(observation)}.")
+
+
+def build_library_from_dataset_meta(dataset_meta: Any, similarity: str = "cosine") -> EmbeddingLibrary:
+    """D^e from a LeRobotDatasetMetadata (its local root holds the data files)."""
+    if OBS_VIDEO_EMBEDDING not in dataset_meta.features:
+        raise KeyError(
+            f"The dataset '{dataset_meta.repo_id}' has no '{OBS_VIDEO_EMBEDDING}' feature. Embed its episodes first: "
+            "python -m dataset_builders.embed_dataset --help."
+        )
+    return EmbeddingLibrary.from_dataset_root(dataset_meta.root, OBS_VIDEO_EMBEDDING, similarity=similarity)
+
+
+def make_vip_pre_post_processors(
+    config: ViPConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    dataset_meta: Any | None = None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """ViP's pipelines. The library D^e comes from ``dataset_meta`` (or the metadata ``make_policy`` left on
+    the config as ``_runtime_dataset_meta`` during ``lerobot-train``)."""
+    dataset_meta = dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
+    library = None
+    if dataset_meta is not None:
+        library = build_library_from_dataset_meta(dataset_meta, config.similarity)
+        logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
+    retrieval = ViPPromptRetrievalStep(
+        embedding_dim=config.embedding_dim,
+        knn_k=config.knn_k,
+        similarity=config.similarity,
+        encoder_path=config.encoder_path,
+        prompt_video=config.prompt_video,
+        prompt_set=config.prompt_set,
+        prompt_index=config.prompt_index,
+        library=library,
+    )
+    s = make_default_policy_processor_steps(config, dataset_stats)
+    return make_policy_processor_pipelines(
+        input_steps=[s.rename_observations, s.add_batch_dim, retrieval, s.to_device, s.normalize],
+        output_steps=[s.unnormalize, s.to_cpu],
+    )
