@@ -151,6 +151,12 @@ class ViPModel(nn.Module):
         self.embedding_dropout = nn.Dropout(config.embedding_dropout)
         self.mean_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
         self.log_std_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
+        # Start at sigma = 1 (log_std = 0) in normalised action space: the squashed range below maps
+        # x -> lo + (hi - lo) * (tanh(x) + 1) / 2, so x0 = atanh(-2 lo / (hi - lo) - 1).
+        nn.init.zeros_(self.log_std_head.weight)
+        lo, hi = config.log_std_min, config.log_std_max
+        x0 = math.atanh(min(max(-2 * lo / (hi - lo) - 1, -0.999), 0.999))
+        nn.init.constant_(self.log_std_head.bias, x0)
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         if OBS_VIDEO_EMBEDDING not in batch:

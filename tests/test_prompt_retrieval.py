@@ -1,0 +1,165 @@
+"""The prompt-video preprocessor: x^h -> f_theta -> k-NN mean over D^e -> observation.video_embedding."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from lerobot.processor import PolicyProcessorPipeline
+
+from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
+from lerobot_vip.embedding_library import EmbeddingLibrary
+from lerobot_vip.processor_vip import ViPPromptRetrievalStep, make_vip_pre_post_processors
+from lerobot_vip.prompts import PromptSetError
+from lerobot_vip.video_io import PromptVideoError, write_video
+
+
+@pytest.fixture
+def library(tiny_dataset):
+    return EmbeddingLibrary.from_dataset_root(tiny_dataset.root, OBS_VIDEO_EMBEDDING)
+
+
+def observation(batch=1):
+    return {"observation.state": torch.zeros(batch, 4)}
+
+
+def make_step(library, encoder_dir, **kwargs):
+    return ViPPromptRetrievalStep(
+        embedding_dim=library.dim, knn_k="2", encoder_path=str(encoder_dir), library=library,
+        use_policy_settings=False, **kwargs
+    )
+
+
+def run(step, obs, task=None):
+    from lerobot.lerobot_types import TransitionKey
+
+    transition = {TransitionKey.OBSERVATION: obs, TransitionKey.COMPLEMENTARY_DATA: {"task": task}}
+    return step(transition)[TransitionKey.OBSERVATION]
+
+
+def test_prompt_video_gives_the_knn_mean(library, encoder_dir, prompt_dir, pixel_encoder):
+    step = make_step(library, encoder_dir, prompt_video=str(prompt_dir / "right.npy"))
+    out = run(step, observation(batch=3))
+    prompt_embedding = torch.from_numpy(pixel_encoder.encode(np.load(prompt_dir / "right.npy")))
+    expected = library.translate(prompt_embedding, 2)
+    assert out[OBS_VIDEO_EMBEDDING].shape == (3, library.dim)
+    for row in out[OBS_VIDEO_EMBEDDING]:
+        torch.testing.assert_close(row, expected)
+
+
+def test_retrieval_finds_episodes_of_the_prompted_kind(library, encoder_dir, prompt_dir):
+    """The tiny dataset alternates two kinds of motion (even episodes right, odd down)."""
+    step = make_step(library, encoder_dir, prompt_set=str(prompt_dir / "prompts.json"))
+    for task, kind in (("move_right", 0), ("move_down", 1)):
+        e_h = torch.from_numpy(step._get_encoder(str(encoder_dir)).encode(np.load(prompt_dir / f"{['right', 'down'][kind]}.npy")))
+        idx, _ = library.topk(e_h, 2)
+        assert all(int(library.episode_index[i]) % 2 == kind for i in idx), (task, idx)
+        torch.testing.assert_close(run(step, observation(), task)[OBS_VIDEO_EMBEDDING][0], library.embeddings[idx].mean(0))
+
+
+def test_existing_embedding_passes_through(library, encoder_dir):
+    step = make_step(library, encoder_dir)  # no prompt configured: must not be needed
+    oracle = torch.randn(2, library.dim)
+    out = run(step, {**observation(2), OBS_VIDEO_EMBEDDING: oracle})
+    assert out[OBS_VIDEO_EMBEDDING] is oracle
+
+
+def test_prompt_set_matches_aliases_and_batches_tasks(library, encoder_dir, prompt_dir):
+    step = make_step(library, encoder_dir, prompt_set=str(prompt_dir / "prompts.json"))
+    out = run(step, observation(2), ["Move the square to the right.", "move down"])
+    torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][0], step.embedding_for_task("move_right"))
+    torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][1], step.embedding_for_task("move_down"))
+    assert not torch.allclose(out[OBS_VIDEO_EMBEDDING][0], out[OBS_VIDEO_EMBEDDING][1])
+
+
+def test_unknown_task_names_the_prompt_set(library, encoder_dir, prompt_dir):
+    step = make_step(library, encoder_dir, prompt_set=str(prompt_dir / "prompts.json"))
+    with pytest.raises(PromptSetError, match="No prompt video for task 'open_drawer'.*move_down"):
+        run(step, observation(), "open_drawer")
+
+
+def test_no_prompt_configured_says_which_flag(library, encoder_dir):
+    with pytest.raises(ValueError, match="--policy.prompt_video"):
+        run(make_step(library, encoder_dir), observation(), "anything")
+
+
+@pytest.mark.parametrize(
+    ("make_file", "match"),
+    [
+        (lambda d: d / "missing.mp4", "does not exist"),
+        (lambda d: (d / "bad.mp4").write_bytes(b"not a video") and d / "bad.mp4", "could not be read"),
+        (lambda d: np.save(d / "empty.npy", np.zeros((0, 8, 8, 3), np.uint8)) or d / "empty.npy", "no frames"),
+        (lambda d: np.save(d / "gray.npy", np.zeros((5, 8, 8), np.uint8)) or d / "gray.npy", "grayscale"),
+        (lambda d: np.save(d / "rgba.npy", np.zeros((5, 8, 8, 4), np.uint8)) or d / "rgba.npy", "RGBA"),
+        (lambda d: np.save(d / "short.npy", np.zeros((1, 8, 8, 3), np.uint8)) or d / "short.npy", "at least 2"),
+        (lambda d: (d / "x.txt").write_text("hi") and d / "x.txt", "unsupported extension"),
+    ],
+)
+def test_bad_prompt_files(tmp_path, library, encoder_dir, make_file, match):
+    path = make_file(tmp_path)
+    step = make_step(library, encoder_dir, prompt_video=str(path))
+    with pytest.raises((PromptVideoError, ValueError), match=match):
+        run(step, observation())
+
+
+def test_mp4_prompt_round_trip(tmp_path, library, encoder_dir, prompt_dir):
+    frames = np.load(prompt_dir / "right.npy")
+    path = write_video(tmp_path / "right.mp4", np.repeat(np.repeat(frames, 4, axis=1), 4, axis=2))
+    out = run(make_step(library, encoder_dir, prompt_video=str(path)), observation())
+    assert out[OBS_VIDEO_EMBEDDING].shape == (1, library.dim)
+
+
+def test_encoder_library_dimension_mismatch(tmp_path, library, prompt_dir):
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    other = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=library.dim + 4)).save_pretrained(tmp_path / "enc16")
+    step = make_step(library, other, prompt_video=str(prompt_dir / "right.npy"))
+    with pytest.raises(ValueError, match="re-embed"):
+        run(step, observation())
+
+
+def test_library_policy_dimension_mismatch(library):
+    with pytest.raises(ValueError, match="same dataset"):
+        ViPPromptRetrievalStep(embedding_dim=library.dim + 1, library=library)
+
+
+def test_malformed_prompt_set(tmp_path, library, encoder_dir):
+    (tmp_path / "p.json").write_text(json.dumps({"close_drawer": 3}))
+    step = make_step(library, encoder_dir, prompt_set=str(tmp_path / "p.json"))
+    with pytest.raises(PromptSetError, match="close_drawer"):
+        run(step, observation(), "close_drawer")
+
+
+def test_pipeline_built_from_dataset_saves_and_reloads_the_library(tmp_path, tiny_dataset, encoder_dir, prompt_dir):
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    features = dataset_to_policy_features(tiny_dataset.meta.features)
+    config = ViPConfig(
+        device="cpu",
+        input_features={k: v for k, v in features.items() if k != "action"},
+        output_features={"action": features["action"]},
+        encoder_path=str(encoder_dir),
+        prompt_set=str(prompt_dir / "prompts.json"),
+        knn_k="2",
+    )
+    config.validate_features()
+    pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
+    pre.save_pretrained(tmp_path / "proc")
+    loaded = PolicyProcessorPipeline.from_pretrained(tmp_path / "proc", config_filename="policy_preprocessor.json")
+    step = next(s for s in loaded.steps if isinstance(s, ViPPromptRetrievalStep))
+    original = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+    assert torch.equal(step.library.embeddings, original.library.embeddings)
+    assert len(step.library) == tiny_dataset.meta.total_episodes
+    obs = {
+        "observation.state": torch.zeros(4),
+        "observation.environment_state": torch.zeros(3),
+        "observation.image": torch.zeros(3, 24, 24),
+        "task": "move_down",
+    }
+    out = loaded(obs)
+    assert out[OBS_VIDEO_EMBEDDING].shape == (1, config.embedding_dim)
+    # normalised like the training data: (e - mean) / std with the dataset's stats
+    stats = tiny_dataset.meta.stats[OBS_VIDEO_EMBEDDING]
+    raw = step.embedding_for_task("move_down")
+    expected = (raw - torch.as_tensor(stats["mean"]).float()) / (torch.as_tensor(stats["std"]).float() + 1e-8)
+    torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][0], expected, atol=1e-4, rtol=1e-4)

@@ -1,0 +1,156 @@
+"""ViPConfig validation and ViPPolicy forward/backward, inference and save/load (paper III-B)."""
+
+import copy
+
+import pytest
+import torch
+from lerobot.configs import FeatureType, PolicyFeature
+
+from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
+from lerobot_vip.modeling_vip import ViPPolicy, gaussian_nll
+
+D, S, A, H = 8, 4, 3, 24
+
+
+def make_config(use_images=True, chunk_size=1, n_action_steps=1, **kwargs) -> ViPConfig:
+    inputs = {
+        "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(S,)),
+        OBS_VIDEO_EMBEDDING: PolicyFeature(type=FeatureType.STATE, shape=(D,)),
+    }
+    if use_images:
+        inputs["observation.image"] = PolicyFeature(type=FeatureType.VISUAL, shape=(3, H, H))
+    return ViPConfig(
+        device="cpu",
+        input_features=inputs,
+        output_features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(A,))},
+        use_images=use_images,
+        chunk_size=chunk_size,
+        n_action_steps=n_action_steps,
+        image_channels=(8, 8, 8, 8),
+        hidden_dim=32,
+        **kwargs,
+    )
+
+
+def make_batch(b=5, chunk_size=1, use_images=True, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    batch = {
+        "observation.state": torch.randn(b, S, generator=g),
+        OBS_VIDEO_EMBEDDING: torch.randn(b, D, generator=g),
+        "action": torch.randn(b, chunk_size, A, generator=g) if chunk_size > 1 else torch.randn(b, A, generator=g),
+    }
+    if chunk_size > 1:
+        batch["action_is_pad"] = torch.zeros(b, chunk_size, dtype=torch.bool)
+        batch["action_is_pad"][0, -1] = True
+    if use_images:
+        batch["observation.image"] = torch.rand(b, 3, H, H, generator=g)
+    return batch
+
+
+@pytest.mark.parametrize(("use_images", "chunk_size"), [(True, 1), (False, 1), (True, 4), (False, 4)])
+def test_forward_backward_reduces_loss(use_images, chunk_size):
+    torch.manual_seed(0)
+    policy = ViPPolicy(make_config(use_images, chunk_size, n_action_steps=chunk_size))
+    batch = make_batch(chunk_size=chunk_size, use_images=use_images)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(30):
+        loss, info = policy.forward(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert all(torch.isfinite(torch.tensor(losses)))
+    assert losses[-1] < losses[0] - 0.5, losses
+    assert {"nll", "action_mse", "mean_std"} <= set(info)
+
+
+def test_forward_does_not_mutate_the_batch():
+    policy = ViPPolicy(make_config(chunk_size=2, n_action_steps=2))
+    batch = make_batch(chunk_size=2)
+    before = copy.deepcopy(batch)
+    policy.forward(batch)
+    policy.select_action({k: v for k, v in batch.items() if k.startswith("observation")})
+    assert batch.keys() == before.keys()
+    for key in batch:
+        assert torch.equal(batch[key], before[key]), key
+
+
+def test_loss_is_gaussian_nll_and_masks_padding():
+    policy = ViPPolicy(make_config(use_images=False, chunk_size=2, n_action_steps=2))
+    batch = make_batch(chunk_size=2, use_images=False)
+    mean, log_std = policy.model(batch)
+    nll = gaussian_nll(batch["action"], mean, log_std).sum(-1)  # (B, chunk)
+    valid = ~batch["action_is_pad"]
+    expected = nll[valid].mean()
+    loss, _ = policy.forward(batch)
+    torch.testing.assert_close(loss, expected)
+
+
+def test_select_action_uses_the_chunk_queue():
+    policy = ViPPolicy(make_config(use_images=False, chunk_size=4, n_action_steps=3))
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+    chunk = policy.predict_action_chunk(obs)
+    assert chunk.shape == (2, 4, A)
+    policy.reset()
+    actions = [policy.select_action(obs) for _ in range(3)]
+    for i, action in enumerate(actions):
+        torch.testing.assert_close(action, chunk[:, i])
+    assert len(policy._action_queue) == 0
+
+
+def test_embedding_changes_the_action():
+    policy = ViPPolicy(make_config(use_images=False))
+    obs = {k: v for k, v in make_batch(b=1, use_images=False).items() if k != "action"}
+    a1 = policy.predict_action_chunk(obs)
+    obs2 = dict(obs, **{OBS_VIDEO_EMBEDDING: -obs[OBS_VIDEO_EMBEDDING]})
+    assert not torch.allclose(a1, policy.predict_action_chunk(obs2))
+
+
+@pytest.mark.parametrize(("use_images", "chunk_size"), [(True, 1), (False, 3)])
+def test_save_load_round_trip_is_exact(tmp_path, use_images, chunk_size):
+    torch.manual_seed(1)
+    policy = ViPPolicy(make_config(use_images, chunk_size, n_action_steps=chunk_size))
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = ViPPolicy.from_pretrained(tmp_path / "ckpt")
+    assert loaded.config.chunk_size == chunk_size and loaded.config.embedding_dim == D
+    for (name, p1), (_, p2) in zip(policy.state_dict().items(), loaded.state_dict().items(), strict=True):
+        assert torch.equal(p1, p2), name
+    obs = {k: v for k, v in make_batch(b=2, use_images=use_images).items() if k != "action"}
+    assert torch.equal(policy.predict_action_chunk(obs), loaded.predict_action_chunk(obs))
+
+
+def test_missing_embedding_feature_says_how_to_embed():
+    config = make_config()
+    del config.input_features[OBS_VIDEO_EMBEDDING]
+    with pytest.raises(ValueError, match="embed_dataset"):
+        ViPPolicy(config)
+
+
+def test_embedding_dim_mismatch_is_rejected():
+    with pytest.raises(ValueError, match="embedding_dim=16 .* dimension 8"):
+        ViPPolicy(make_config(embedding_dim=16))
+
+
+def test_inference_embedding_of_wrong_dim_is_rejected():
+    policy = ViPPolicy(make_config(use_images=False))
+    obs = {"observation.state": torch.zeros(1, S), OBS_VIDEO_EMBEDDING: torch.zeros(1, D + 2)}
+    with pytest.raises(ValueError, match="trained on 8-d"):
+        policy.select_action(obs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"knn_k": "0"}, "knn_k"),
+        ({"knn_k": "-3"}, "knn_k"),
+        ({"similarity": "l2"}, "similarity"),
+        ({"chunk_size": 2, "n_action_steps": 3}, "n_action_steps"),
+        ({"prompt_video": "a.mp4", "prompt_set": "b.json"}, "not both"),
+        ({"log_std_min": 1.0, "log_std_max": 0.0}, "log_std_min"),
+        ({"embedding_dropout": 1.0}, "embedding_dropout"),
+    ],
+)
+def test_config_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_config(**kwargs)
