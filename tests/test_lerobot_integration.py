@@ -12,7 +12,14 @@ import torch
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
 
-ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+REPO_ROOT = Path(__file__).resolve().parents[1]
+# Subprocesses import this checkout (not another clone that shares the cached venv).
+ENV = {
+    **os.environ,
+    "HF_HUB_OFFLINE": "1",
+    "WANDB_MODE": "disabled",
+    "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]),
+}
 
 
 def test_plugin_is_discovered_in_a_fresh_interpreter():
