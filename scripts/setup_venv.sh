@@ -44,8 +44,10 @@ if [ ! -f "$VENV/.complete" ]; then
   rm -rf "$VENV"
   mkdir -p "$CACHE_ROOT"
   "$PYTHON" -m venv "$VENV"
-  "$VENV/bin/python" -m pip install -q --upgrade "pip>=24"
-  "$VENV/bin/python" -m pip install -q -r requirements.lock
+  log="$CACHE_ROOT/venv-$LOCK_HASH.install.log"
+  # Quiet on success; the whole pip log on failure.
+  { "$VENV/bin/python" -m pip install --upgrade "pip>=24" && "$VENV/bin/python" -m pip install -r requirements.lock; } \
+    > "$log" 2>&1 || { cat "$log"; echo "[setup] error: pip install failed (log: $log)" >&2; exit 1; }
   touch "$VENV/.complete"
 fi
 
@@ -54,5 +56,6 @@ if [ -e .venv ] && [ ! -L .venv ]; then
   exit 1
 fi
 ln -sfn "$VENV" .venv
-.venv/bin/python -m pip install -q --no-deps --no-build-isolation -e .
+.venv/bin/python -m pip install -q --no-deps --no-build-isolation -e . > /dev/null 2>&1 \
+  || .venv/bin/python -m pip install --no-deps --no-build-isolation -e .
 echo "[setup] .venv -> $VENV ready"
