@@ -6,7 +6,7 @@ export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
 
-.PHONY: venv test test-slow demo lint lock bench clean
+.PHONY: venv test test-slow demo lint lock bench bench-env images clean
 
 $(VENV)/.complete: requirements.lock pyproject.toml scripts/setup_venv.sh
 	./scripts/setup_venv.sh
@@ -24,6 +24,12 @@ demo: venv
 
 bench: venv
 	$(PY) -m eval.bench_policy
+
+bench-env: venv
+	$(PY) -m eval.bench_tabletop
+
+images: venv
+	$(PY) -m eval.render_variants
 
 lint: venv
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .

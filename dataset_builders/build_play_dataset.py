@@ -1,0 +1,222 @@
+"""Robot play data for ViP: TableTop episodes as a LeRobotDataset (paper IV-A, DVD's random data).
+
+    python -m dataset_builders.build_play_dataset --out data/play_v1 --variant 1 --episodes 800 \
+        --workers 2 [--encoder artifacts/encoder] [--behaviour random | expert:close_drawer]
+
+Each episode i runs with seed ``--seed + i`` (env reset and behaviour): random keypoint play by
+default (no task, no label), or a scripted expert. Generation runs on ``--workers`` processes and
+writes each finished episode to ``<out>.staging/`` atomically; a killed build rerun with the same
+command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
+the staging folder at the end. An existing output is never overwritten.
+
+The dataset carries no task label. Which tasks each episode happened to achieve (by the simulator's
+success tests) is written beside it, in ``meta/vip_episode_outcomes.json``, for evaluation only
+(translation precision, base rates); training never reads it.
+
+With ``--encoder`` each episode also gets ``observation.video_embedding`` = f_theta(episode frames),
+the same value ``dataset_builders.embed_dataset`` would compute from the stored frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+OUTCOMES_FILE = "meta/vip_episode_outcomes.json"
+STAGING_ARGS = "build_args.json"
+REPO_ID_DEFAULT = "local/vip_tabletop_play"
+
+_worker_env = None
+_worker_behaviour_spec = None
+
+
+def _init_worker(variant: int, image_size: int, behaviour: str) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    torch.set_num_threads(1)
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    global _worker_env, _worker_behaviour_spec
+    task = behaviour.split(":", 1)[1] if behaviour.startswith("expert:") else "close_drawer"
+    _worker_env = TableTopEnv(task=task, variant=variant, image_size=(image_size, image_size))
+    _worker_behaviour_spec = behaviour
+
+
+def make_behaviour(spec: str):
+    from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay, scripted_expert
+
+    if spec == "random":
+        return RandomKeypointPlay()
+    if spec.startswith("expert:"):
+        return scripted_expert(spec.split(":", 1)[1])
+    raise ValueError(f"--behaviour={spec!r}: use 'random' or 'expert:<task>' (e.g. expert:close_drawer).")
+
+
+def _generate(job: tuple[int, int, str]) -> int:
+    """Worker: roll out one episode and stage it as <staging>/episode_XXXXXX.npz (atomic rename)."""
+    from lerobot_vip.envs.tabletop.behaviours import rollout
+
+    episode, seed, staging = job
+    ep = rollout(_worker_env, make_behaviour(_worker_behaviour_spec), seed)
+    final = Path(staging) / f"episode_{episode:06d}.npz"
+    tmp = final.with_suffix(".tmp.npz")
+    np.savez_compressed(
+        tmp,
+        frames=ep["frames"],
+        agent_pos=ep["agent_pos"].astype(np.float32),
+        environment_state=ep["environment_state"].astype(np.float32),
+        actions=ep["actions"].astype(np.float32),
+        success=json.dumps(ep["success"]),
+        seed=seed,
+    )
+    os.replace(tmp, final)
+    return episode
+
+
+def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
+    staging.mkdir(parents=True, exist_ok=True)
+    build_args = {k: getattr(args, k) for k in ("variant", "episodes", "seed", "image_size", "behaviour")}
+    args_file = staging / STAGING_ARGS
+    if args_file.exists():
+        previous = json.loads(args_file.read_text())
+        if previous != build_args:
+            raise ValueError(
+                f"'{staging}' holds a partial build with other settings {previous}; rerun with those settings to "
+                f"resume it, or remove the folder to start over (asked for {build_args})."
+            )
+    else:
+        args_file.write_text(json.dumps(build_args, indent=2))
+    for stale in staging.glob("*.tmp.npz"):
+        stale.unlink()
+    done = {int(p.stem.split("_")[1]) for p in staging.glob("episode_*.npz")}
+    todo = [(i, args.seed + i, str(staging)) for i in range(args.episodes) if i not in done]
+    if done:
+        print(f"resuming: {len(done)} of {args.episodes} episodes already staged in {staging}")
+    if not todo:
+        return
+    initargs = (args.variant, args.image_size, args.behaviour)
+    start = time.perf_counter()
+    if args.workers <= 1:
+        _init_worker(*initargs)
+        for job in tqdm(todo, desc="episodes", unit="ep"):
+            _generate(job)
+    else:
+        with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker, initargs=initargs) as pool:
+            for _ in tqdm(pool.imap_unordered(_generate, todo), total=len(todo), desc="episodes", unit="ep"):
+                pass
+    elapsed = time.perf_counter() - start
+    print(f"generated {len(todo)} episodes in {elapsed:.1f} s ({len(todo) / elapsed:.2f} episodes/s, {args.workers} workers)")
+
+
+def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
+    """Write the LeRobotDataset from the staged episodes (and their embeddings with --encoder)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    encoder = None
+    if args.encoder:
+        from lerobot_vip.encoders import load_video_encoder
+
+        encoder = load_video_encoder(args.encoder)
+    s = args.image_size
+    features = {
+        "observation.image": {"dtype": "video" if args.videos else "image", "shape": (s, s, 3),
+                              "names": ["height", "width", "channels"]},
+        "observation.state": {"dtype": "float32", "shape": (4,), "names": ["ee_x", "ee_y", "ee_z", "gripper"]},
+        "observation.environment_state": {"dtype": "float32", "shape": (9,), "names": None},
+        "action": {"dtype": "float32", "shape": (4,), "names": ["dx", "dy", "dz", "gripper"]},
+    }
+    if encoder is not None:
+        features[OBS_VIDEO_EMBEDDING] = {"dtype": "float32", "shape": (encoder.embedding_dim,), "names": None}
+    fps = int(TableTopEnv.metadata["render_fps"])
+    partial = out.with_name(out.name + ".assembling")
+    if partial.exists():
+        shutil.rmtree(partial)  # an interrupted assembly: rebuilt from the staged episodes
+    dataset = LeRobotDataset.create(
+        args.repo_id, fps=fps, features=features, root=partial, robot_type="vx300s", use_videos=args.videos
+    )
+    outcomes = []
+    files = sorted(staging.glob("episode_*.npz"))
+    for index, file in enumerate(tqdm(files, desc="writing dataset", unit="ep")):
+        ep = np.load(file)
+        frames = ep["frames"]
+        embedding = encoder.encode(frames, source=file.name) if encoder is not None else None
+        for t in range(len(frames)):
+            frame = {
+                "observation.image": frames[t],
+                "observation.state": ep["agent_pos"][t],
+                "observation.environment_state": ep["environment_state"][t],
+                "action": ep["actions"][t],
+                "task": "random play" if args.behaviour == "random" else "scripted demonstration",
+            }
+            if embedding is not None:
+                frame[OBS_VIDEO_EMBEDDING] = embedding
+            dataset.add_frame(frame)
+        dataset.save_episode()
+        outcomes.append({"episode_index": index, "seed": int(ep["seed"]), "success": json.loads(str(ep["success"]))})
+    dataset.finalize()
+    meta = {
+        "note": "Evaluation-only labels (simulator success tests); ViP training never reads this file.",
+        "variant": args.variant,
+        "behaviour": args.behaviour,
+        "seeds": [args.seed, args.seed + args.episodes - 1],
+        "base_rates": {
+            task: float(np.mean([o["success"][task] for o in outcomes])) for task in outcomes[0]["success"]
+        },
+        "episodes": outcomes,
+    }
+    (partial / OUTCOMES_FILE).write_text(json.dumps(meta, indent=1))
+    os.replace(partial, out)
+    return meta
+
+
+def load_episode_outcomes(root: str | Path) -> dict:
+    """The evaluation-only per-episode success labels written beside a play dataset."""
+    path = Path(root) / OUTCOMES_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"'{path}' not found: '{root}' was not built by dataset_builders.build_play_dataset.")
+    return json.loads(path.read_text())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--variant", type=int, default=1, choices=[1, 2, 3, 4])
+    parser.add_argument("--episodes", type=int, default=800)
+    parser.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
+    parser.add_argument("--image-size", type=int, default=96)
+    parser.add_argument("--behaviour", default="random", help="'random' (play) or 'expert:<task>'")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--encoder", default=None, help="add observation.video_embedding with this encoder")
+    parser.add_argument("--videos", action="store_true", help="store the camera as MP4 (default: PNG frames)")
+    parser.add_argument("--repo-id", default=REPO_ID_DEFAULT)
+    parser.add_argument("--keep-staging", action="store_true")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be >= 1")
+    make_behaviour(args.behaviour)  # fail fast on a bad spec
+    out = args.out
+    if out.exists():
+        raise FileExistsError(f"Output '{out}' already exists; choose another --out or remove it.")
+    staging = out.with_name(out.name + ".staging")
+    stage_episodes(args, staging)
+    meta = assemble_dataset(args, staging, out)
+    if not args.keep_staging:
+        shutil.rmtree(staging)
+    rates = ", ".join(f"{t} {r:.1%}" for t, r in meta["base_rates"].items())
+    print(f"wrote {args.episodes} episodes (variant {args.variant}, seeds {meta['seeds']}) to {out}\nbase rates: {rates}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""dataset_builders.build_play_dataset: TableTop play episodes -> LeRobotDataset, resumable, label-free."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dataset_builders.build_play_dataset import OUTCOMES_FILE, load_episode_outcomes, main
+
+ARGS = ["--episodes", "3", "--workers", "1", "--image-size", "32", "--seed", "5"]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory, encoder_dir):
+    out = tmp_path_factory.mktemp("play") / "play"
+    main(["--out", str(out), *ARGS, "--encoder", str(encoder_dir)])
+    return out
+
+
+def test_dataset_has_lerobot_layout_embedding_and_no_task_labels(built):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/vip_tabletop_play", root=built)
+    assert ds.meta.total_episodes == 3 and ds.meta.total_frames == 3 * 60
+    assert {"observation.image", "observation.state", "observation.environment_state", "action",
+            "observation.video_embedding"} <= set(ds.meta.features)
+    assert set(ds.meta.tasks.index) == {"random play"}  # one constant string: no task label per episode
+    item = ds[0]
+    assert item["observation.image"].shape == (3, 32, 32)
+
+
+def test_embedding_matches_embedding_the_stored_frames(built, pixel_encoder):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dataset_builders.embed_dataset import episode_frames
+    from lerobot_vip.embedding_library import EmbeddingLibrary
+
+    ds = LeRobotDataset("local/vip_tabletop_play", root=built)
+    library = EmbeddingLibrary.from_dataset_root(built, "observation.video_embedding")
+    frames = episode_frames(ds, 1, "observation.image", pixel_encoder.config.num_frames)
+    np.testing.assert_allclose(library.embeddings[1].numpy(), pixel_encoder.encode(frames), atol=1e-6)
+
+
+def test_outcomes_are_written_beside_the_data(built):
+    outcomes = load_episode_outcomes(built)
+    assert [o["seed"] for o in outcomes["episodes"]] == [5, 6, 7]
+    assert set(outcomes["base_rates"]) >= {"close_drawer", "push_cup_forward", "turn_faucet_right"}
+    assert (built / OUTCOMES_FILE).is_file()
+
+
+def test_same_seed_same_episode(tmp_path):
+    main(["--out", str(tmp_path / "a"), *ARGS, "--keep-staging"])
+    a = np.load(tmp_path / "a.staging" / "episode_000001.npz")
+    main(["--out", str(tmp_path / "b"), *ARGS, "--keep-staging"])
+    b = np.load(tmp_path / "b.staging" / "episode_000001.npz")
+    np.testing.assert_array_equal(a["frames"], b["frames"])
+    np.testing.assert_array_equal(a["actions"], b["actions"])
+
+
+def test_killed_build_resumes_and_existing_output_is_kept(tmp_path, monkeypatch):
+    import dataset_builders.build_play_dataset as builder
+
+    out = tmp_path / "play"
+    real = builder.assemble_dataset
+    monkeypatch.setattr(builder, "assemble_dataset", lambda *a: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        main(["--out", str(out), *ARGS])
+    staged = sorted((tmp_path / "play.staging").glob("episode_*.npz"))
+    assert len(staged) == 3
+    staged[0].unlink()  # as if killed before the first episode finished
+    mtimes = {p.name: p.stat().st_mtime_ns for p in staged[1:]}
+    monkeypatch.setattr(builder, "assemble_dataset", real)
+    main(["--out", str(out), *ARGS, "--keep-staging"])
+    assert out.is_dir() and len(load_episode_outcomes(out)["episodes"]) == 3
+    # the surviving episodes were reused as they were; only the lost one was generated again
+    assert {p.name: p.stat().st_mtime_ns for p in staged[1:]} == mtimes
+    assert staged[0].is_file()
+    with pytest.raises(FileExistsError, match="already exists"):
+        main(["--out", str(out), *ARGS])
+
+
+def test_resume_with_other_settings_is_refused(tmp_path):
+    staging = tmp_path / "play.staging"
+    staging.mkdir()
+    (staging / "build_args.json").write_text(json.dumps({"variant": 2}))
+    with pytest.raises(ValueError, match="other settings"):
+        main(["--out", str(tmp_path / "play"), *ARGS])
+
+
+def test_bad_behaviour_is_rejected(tmp_path):
+    with pytest.raises(ValueError, match="expert:<task>"):
+        main(["--out", str(tmp_path / "x"), *ARGS, "--behaviour", "teleop"])
