@@ -40,7 +40,7 @@ class ViPConfig(PreTrainedConfig):
             (paper, TableTop). False gives the state-only policy.
         use_env_state: also feed ``observation.environment_state`` when the dataset has it (a privileged
             simulator state; off by default so results stay comparable to image-based ViP).
-        image_channels: channels of the convolutional image encoder's four layers.
+        image_channels: channels of the convolutional image encoder's layers (stride 2 in all but the last).
         image_feature_dim: size of each camera's feature after the image encoder.
         hidden_dim / n_hidden_layers: the MLP trunk over [image features, state, embedding].
         embedding_dropout: dropout on the video embedding during training (robustness to translated
@@ -76,7 +76,7 @@ class ViPConfig(PreTrainedConfig):
     # Architecture
     use_images: bool = True
     use_env_state: bool = False
-    image_channels: tuple[int, ...] = (32, 64, 64, 64)
+    image_channels: tuple[int, ...] = (16, 32, 32, 32)
     image_feature_dim: int = 64
     hidden_dim: int = 256
     n_hidden_layers: int = 3

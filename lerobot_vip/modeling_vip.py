@@ -102,8 +102,9 @@ class ViPSpatialSoftmax(nn.Module):
 class ViPImageEncoder(nn.Module):
     """A small conv net trained end to end with the policy (paper, TableTop): (B, 3, H, W) -> (B, F).
 
-    Four 3x3 convolutions (the first with stride 2) with group norm, then spatial-softmax keypoints
-    and global average features, projected to F = image_feature_dim.
+    3x3 convolutions with group norm, stride 2 in every layer but the last (96 px -> 12 px with the
+    default four layers: cheap enough to train on a CPU), then spatial-softmax keypoints and global
+    average features, projected to F = image_feature_dim.
     """
 
     def __init__(self, channels: tuple[int, ...], feature_dim: int):
@@ -112,7 +113,7 @@ class ViPImageEncoder(nn.Module):
         in_ch = 3
         for i, out_ch in enumerate(channels):
             layers += [
-                nn.Conv2d(in_ch, out_ch, 3, stride=2 if i < 2 else 1, padding=1),
+                nn.Conv2d(in_ch, out_ch, 3, stride=2 if i < len(channels) - 1 else 1, padding=1),
                 nn.GroupNorm(min(8, out_ch), out_ch),
                 nn.Mish(),
             ]
@@ -122,7 +123,7 @@ class ViPImageEncoder(nn.Module):
         self.out = nn.Sequential(nn.Linear(3 * in_ch, feature_dim), nn.LayerNorm(feature_dim), nn.Mish())
 
     def forward(self, images: Tensor) -> Tensor:
-        maps = self.conv(images)  # (B, C, H/4, W/4)
+        maps = self.conv(images)  # (B, C, H / 2^(L-1), W / 2^(L-1))
         pooled = maps.mean(dim=(2, 3))  # (B, C)
         return self.out(torch.cat([self.keypoints(maps), pooled], dim=-1))
 
