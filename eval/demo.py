@@ -1,0 +1,250 @@
+"""`make demo`: the whole ViP pipeline on this CPU, with the real CLIs, from nothing to success rates.
+
+Stages (each writes under ``--out``, default ``outputs/demo``; a stage whose output exists is reused,
+never overwritten, so a killed demo resumes where it stopped):
+
+1. encoder       the video encoder f_theta                          -> encoder/
+2. play data     TableTop random play, embedded with f_theta       -> play/   (LeRobotDataset)
+3. prompts       prompt videos for the paper's three tasks         -> prompts/prompts.json
+4. train         ``lerobot-train --policy.type=vip`` on the play data -> train/
+5. evaluate      ``lerobot-eval --env.type=vip_tabletop`` per task and prompt, prompted through
+                 ``--policy.prompt_set``                            -> eval/
+6. report        success per task vs the random-play base rate, and the translation precision of
+                 each prompt (share of the k retrieved play episodes that do the task)
+                                                                    -> report.json, report.md
+
+Seeds: play episodes use seeds [0, N); prompt videos [2_000_000, ...); evaluation episodes
+[1_000_000, ...): the three ranges never overlap.
+
+What runs today (and is said in the report): the encoder is the training-free ``pixel_stats`` encoder
+and the prompts are videos of the scripted robot expert ("robot prompts": the embodiment gap is not
+crossed, so this is the pipeline's plumbing and an upper reference, not the paper's zero-shot claim).
+The human-video stages replace both once the generated human dataset and the trained encoder land.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
+PROMPT_SEED = 2_000_000
+EVAL_SEED = 1_000_000
+
+
+def log(msg: str) -> None:
+    print(f"\n=== {msg}", flush=True)
+
+
+def run(cmd: list[str], log_file: Path) -> None:
+    """Run a CLI, teeing its output to ``log_file``; fail with the log's tail."""
+    print("$ " + " ".join(cmd), flush=True)
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    with open(log_file, "w") as f:
+        proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
+    if proc.returncode != 0:
+        tail = log_file.read_text()[-3000:]
+        raise RuntimeError(f"command failed ({proc.returncode}); last lines of {log_file}:\n{tail}")
+
+
+def bin_path(name: str) -> str:
+    return str(Path(sys.executable).with_name(name))
+
+
+def stage_encoder(out: Path) -> Path:
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    path = out / "encoder"
+    if path.exists():
+        print(f"reusing {path}")
+        return path
+    encoder = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=128, num_frames=16, image_size=32, grid_size=8))
+    encoder.save_pretrained(path)
+    print(f"training-free pixel_stats encoder (D=128) -> {path}")
+    return path
+
+
+def stage_play(out: Path, encoder: Path, episodes: int, variant: int) -> Path:
+    path = out / "play"
+    if path.exists():
+        print(f"reusing {path}")
+        return path
+    run(
+        [sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(path), "--variant", str(variant),
+         "--episodes", str(episodes), "--workers", "2", "--encoder", str(encoder), "--seed", "0"],
+        out / "logs" / "play.log",
+    )
+    return path
+
+
+def stage_robot_prompts(out: Path, variant: int, per_task: int) -> Path:
+    """Prompt videos of the scripted expert (robot prompts), with the env's task descriptions as aliases."""
+    from lerobot_vip.envs.tabletop.behaviours import rollout, scripted_expert
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    folder = out / "prompts"
+    index = folder / "prompts.json"
+    if index.exists():
+        print(f"reusing {index}")
+        return index
+    folder.mkdir(parents=True, exist_ok=True)
+    entries = {}
+    for t, task in enumerate(PAPER_TASKS):
+        env = TableTopEnv(task=task, variant=variant)
+        files = []
+        for i in range(per_task):
+            ep = rollout(env, scripted_expert(task), seed=PROMPT_SEED + 100 * t + i)
+            name = f"{task}_{i}.npy"
+            np.save(folder / name, np.concatenate([ep["frames"], ep["final_frame"][None]]))
+            files.append(name)
+        entries[task] = {"videos": files, "aliases": [env.task_description]}
+        env.close()
+    index.write_text(json.dumps(entries, indent=2))
+    print(f"{per_task} robot-expert prompt videos per task -> {index}")
+    return index
+
+
+def stage_train(out: Path, play: Path, encoder: Path, steps: int, batch_size: int) -> Path:
+    path = out / "train"
+    checkpoint = path / "checkpoints" / "last" / "pretrained_model"
+    done_marker = path / "DONE"
+    if done_marker.exists():
+        print(f"reusing {checkpoint}")
+        return checkpoint
+    if checkpoint.exists():  # an interrupted run with a saved checkpoint: LeRobot resumes it
+        run([bin_path("lerobot-train"), f"--config_path={checkpoint / 'train_config.json'}", "--resume=true"],
+            out / "logs" / "train_resume.log")
+        done_marker.touch()
+        return checkpoint
+    if path.exists():  # a run killed before its first checkpoint: nothing to keep, set aside (not deleted)
+        path.rename(path.with_name(f"train.failed-{int(time.time())}"))
+    run(
+        [bin_path("lerobot-train"), "--policy.type=vip", "--dataset.repo_id=local/vip_tabletop_play",
+         f"--dataset.root={play}", "--policy.device=cpu", "--policy.push_to_hub=false",
+         f"--policy.encoder_path={encoder}", f"--steps={steps}", f"--batch_size={batch_size}",
+         "--num_workers=1", f"--save_freq={max(1, steps // 3)}", "--log_freq=100", "--wandb.enable=false", "--seed=0",
+         f"--output_dir={path}"],
+        out / "logs" / "train.log",
+    )
+    done_marker.touch()
+    return checkpoint
+
+
+def stage_eval(out: Path, checkpoint: Path, prompts: Path, variant: int, episodes: int, per_task: int) -> dict:
+    results = {}
+    for t, task in enumerate(PAPER_TASKS):
+        for i in range(per_task):
+            path = out / "eval" / f"{task}_prompt{i}"
+            info_file = path / "eval_info.json"
+            if not info_file.exists():
+                run(
+                    [bin_path("lerobot-eval"), f"--policy.path={checkpoint}", f"--policy.prompt_set={prompts}",
+                     f"--policy.prompt_index={i}", "--policy.device=cpu", "--env.type=vip_tabletop",
+                     f"--env.task={task}", f"--env.variant={variant}", f"--eval.n_episodes={episodes}",
+                     "--eval.batch_size=1", f"--seed={EVAL_SEED + 1000 * t}", f"--output_dir={path}"],
+                    out / "logs" / f"eval_{task}_{i}.log",
+                )
+            info = json.loads(info_file.read_text())
+            results[(task, i)] = float(info["overall"]["pc_success"] if "overall" in info else info["aggregated"]["pc_success"])
+            print(f"{task} prompt {i}: success {results[(task, i)]:.0f}% over {episodes} episodes")
+    return results
+
+
+def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: int, k: str = "1%") -> dict:
+    """Share of the k retrieved play episodes that achieve the prompt's task (by the simulator)."""
+    from dataset_builders.build_play_dataset import load_episode_outcomes
+    from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
+    from lerobot_vip.encoders import load_video_encoder
+    from lerobot_vip.prompts import PromptSet
+    from lerobot_vip.video_io import read_video
+
+    library = EmbeddingLibrary.from_dataset_root(play, "observation.video_embedding")
+    outcomes = load_episode_outcomes(play)
+    success = {o["episode_index"]: o["success"] for o in outcomes["episodes"]}
+    enc = load_video_encoder(encoder)
+    prompt_set = PromptSet.from_json(prompts)
+    kk = KnnK.parse(k).resolve(len(library))
+    out = {}
+    for task in PAPER_TASKS:
+        for i in range(per_task):
+            e_h = torch.from_numpy(enc.encode(read_video(prompt_set.video_for(task, i))))
+            idx, _ = library.topk(e_h, kk)
+            hits = [success[int(library.episode_index[j])][task] for j in idx]
+            out[(task, i)] = float(np.mean(hits))
+    return {"k": kk, "library_size": len(library), "precision": out, "base_rates": outcomes["base_rates"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
+    parser.add_argument("--variant", type=int, default=1)
+    parser.add_argument("--play-episodes", type=int, default=400)
+    parser.add_argument("--prompts-per-task", type=int, default=2)
+    parser.add_argument("--train-steps", type=int, default=2000)
+    parser.add_argument("--batch-size", type=int, default=32)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    args = parser.parse_args()
+    start = time.perf_counter()
+    out = args.out
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+
+    log("1/6 encoder")
+    encoder = stage_encoder(out)
+    log(f"2/6 play data: {args.play_episodes} random-play episodes, variant {args.variant}")
+    play = stage_play(out, encoder, args.play_episodes, args.variant)
+    log("3/6 prompts (robot-expert videos)")
+    prompts = stage_robot_prompts(out, args.variant, args.prompts_per_task)
+    log(f"4/6 lerobot-train --policy.type=vip ({args.train_steps} steps, batch {args.batch_size})")
+    checkpoint = stage_train(out, play, encoder, args.train_steps, args.batch_size)
+    log(f"5/6 lerobot-eval ({args.eval_episodes} episodes per task and prompt)")
+    success = stage_eval(out, checkpoint, prompts, args.variant, args.eval_episodes, args.prompts_per_task)
+    log("6/6 report")
+    tp = translation_precision(play, encoder, prompts, args.prompts_per_task)
+
+    rows = []
+    for task in PAPER_TASKS:
+        rates = [success[(task, i)] for i in range(args.prompts_per_task)]
+        precs = [tp["precision"][(task, i)] for i in range(args.prompts_per_task)]
+        rows.append({
+            "task": task,
+            "success_pct_mean": float(np.mean(rates)), "success_pct_per_prompt": rates,
+            "translation_precision_mean": float(np.mean(precs)), "translation_precision_per_prompt": precs,
+            "base_rate": tp["base_rates"][task],
+        })
+    report = {
+        "setting": "robot prompts (scripted-expert videos) + training-free pixel_stats encoder: plumbing, not zero-shot",
+        "variant": args.variant, "play_episodes": args.play_episodes, "train_steps": args.train_steps,
+        "eval_episodes_per_prompt": args.eval_episodes, "prompts_per_task": args.prompts_per_task,
+        "k": tp["k"], "library_size": tp["library_size"],
+        "seeds": {"play": [0, args.play_episodes - 1], "prompts": PROMPT_SEED, "eval": EVAL_SEED, "train": 0},
+        "rows": rows, "minutes": (time.perf_counter() - start) / 60,
+    }
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    lines = [
+        f"# ViP demo report ({report['setting']})", "",
+        f"variant {args.variant}; library {tp['library_size']} play episodes, k = {tp['k']}; "
+        f"{args.eval_episodes} eval episodes per prompt, {args.prompts_per_task} prompts per task; one training seed (0).", "",
+        "| task | success % (per prompt) | random-play base rate | translation precision (per prompt) |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['task']} | {r['success_pct_mean']:.0f} ({', '.join(f'{x:.0f}' for x in r['success_pct_per_prompt'])}) "
+            f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
+            f"({', '.join(f'{x:.2f}' for x in r['translation_precision_per_prompt'])}) |"
+        )
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"\ndemo finished in {report['minutes']:.1f} min; report: {out / 'report.md'}")
+
+
+if __name__ == "__main__":
+    main()
