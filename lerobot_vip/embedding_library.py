@@ -118,13 +118,32 @@ class EmbeddingLibrary:
             return best_idx[0], best_scores[0]
         return best_idx, best_scores
 
+    def topk_set(self, query: torch.Tensor, k: int) -> torch.Tensor:
+        """Indices of the k most similar entries in no particular order: (Q, k), or (k,) for a (D,) query.
+
+        The same set as :meth:`topk` (up to ties) but faster for large k: a partial selection
+        (``np.argpartition``, O(N)) instead of a sorted top-k.
+        """
+        single = query.ndim == 1
+        q = self._prepare(query)
+        k = max(1, min(int(k), len(self)))
+        scores = (q @ self._keys.T).numpy()  # (Q, N)
+        if k < scores.shape[1]:
+            idx = np.argpartition(-scores, k - 1, axis=1)[:, :k]
+        else:
+            idx = np.broadcast_to(np.arange(scores.shape[1]), scores.shape)
+        idx = torch.from_numpy(np.ascontiguousarray(idx))
+        return idx[0] if single else idx
+
     def translate(self, query: torch.Tensor, k: int | KnnK) -> torch.Tensor:
         """e^r = (1/k) sum of the top-k library embeddings for e^h: (D,) -> (D,), (Q, D) -> (Q, D)."""
         k_count = k.resolve(len(self)) if isinstance(k, KnnK) else int(k)
         if k_count <= 0:
             raise ValueError(f"k must be positive, got {k_count}.")
-        idx, _ = self.topk(query, k_count)
-        return self.embeddings[idx].mean(dim=-2)
+        idx = self.topk_set(query, k_count)  # (k,) or (Q, k)
+        if idx.ndim == 1:
+            return self.embeddings.index_select(0, idx).mean(dim=0)
+        return torch.stack([self.embeddings.index_select(0, row).mean(dim=0) for row in idx])
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:
         q = torch.as_tensor(query, dtype=torch.float32)
