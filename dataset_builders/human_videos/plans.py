@@ -199,8 +199,18 @@ class PlanContext:
                 plan.add(rng.uniform(0.3, 0.6), p, k.rot, k.elbow, "open")
 
 
-def plan_push(ctx: PlanContext, center: np.ndarray, radius: float, height: float, d: np.ndarray, dist: float):
-    """Palm pushes a free object (base centre ``center``) along unit table direction ``d`` by ``dist``."""
+def plan_push(
+    ctx: PlanContext,
+    center: np.ndarray,
+    radius: float,
+    height: float,
+    d: np.ndarray,
+    dist: float,
+    approach_gap: float = 0.05,
+):
+    """Palm pushes a free object (base centre ``center``) along unit table direction ``d`` by ``dist``.
+
+    The hand comes down ``approach_gap`` (m) short of the contact point, then closes in along ``d``."""
     rng = ctx.rng
     towards = float(np.dot(d, ctx.away)) < -0.5
     # pulling an object closer: the hand reaches round its far side from one side
@@ -212,7 +222,7 @@ def plan_push(ctx: PlanContext, center: np.ndarray, radius: float, height: float
     contact = center + UP * hc - d * (radius + 0.012)
     plan = HandPlan()
     ctx.start(plan, elbow, rot)
-    ctx.approach(plan, wrist_for(contact - d * 0.05 + UP * 0.015, rot, palm), rot, elbow, "flat")
+    ctx.approach(plan, wrist_for(contact - d * approach_gap + UP * 0.015, rot, palm), rot, elbow, "flat")
     plan.add(rng.uniform(0.15, 0.35), wrist_for(contact, rot, palm), rot, elbow, "flat")
     plan.add(dist / rng.uniform(0.12, 0.3), wrist_for(contact + d * dist, rot, palm), rot, elbow, "flat")
     ctx.finish(plan)
