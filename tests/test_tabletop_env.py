@@ -446,3 +446,21 @@ def test_lerobot_eval_runs_a_tiny_act_policy(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads((out_dir / "eval_info.json").read_text())
     assert "overall" in info
+
+
+def test_success_is_reported_on_the_last_step_only():
+    """lerobot-eval counts any step's is_success; the paper judges the episode's final state."""
+    env = TableTopEnv(task="close_drawer", variant=1, image_size=(32, 32), obs_type="state")
+    expert = scripted_expert("close_drawer")
+    obs, _ = env.reset(seed=0)
+    expert.reset(env, np.random.default_rng(0))
+    flags, so_far = [], []
+    truncated = False
+    while not truncated:
+        obs, _, _, truncated, info = env.step(expert(obs))
+        flags.append(info["is_success"])
+        so_far.append(info["task_success"]["close_drawer"])
+    assert not any(flags[:-1]) and flags[-1]
+    assert any(so_far[:-1])  # the drawer was closed before the end: reported in task_success only
+    with pytest.raises(ValueError, match="success_at_end=False"):
+        TableTopEnv(terminate_on_success=True)

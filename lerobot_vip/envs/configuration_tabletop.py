@@ -46,6 +46,9 @@ class TableTopEnvConfig(EnvConfig):
         observation_height: image height in pixels.
         observation_width: image width in pixels.
         terminate_on_success: end an episode at its first success (default: fixed 60 steps).
+        success_at_end: report ``is_success`` on the last step only, as the episode's outcome, so that
+            ``lerobot-eval``'s "any step succeeded" rule judges close_drawer on the final state as the
+            paper does (default). Must be false with terminate_on_success.
     """
 
     task: str = "close_drawer"
@@ -56,6 +59,7 @@ class TableTopEnvConfig(EnvConfig):
     observation_height: int = 96
     observation_width: int = 96
     terminate_on_success: bool = False
+    success_at_end: bool = True
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,)),
@@ -105,6 +109,7 @@ class TableTopEnvConfig(EnvConfig):
             "obs_type": self.obs_type,
             "render_mode": "rgb_array",
             "terminate_on_success": self.terminate_on_success,
+            "success_at_end": self.success_at_end,
         }
 
     def create_envs(

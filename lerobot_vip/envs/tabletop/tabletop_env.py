@@ -67,6 +67,10 @@ class TableTopEnv(gym.Env):
         render_mode: ``"rgb_array"`` or None.
         terminate_on_success: end the episode at the first success (default off: fixed-length
             episodes, as in the paper).
+        success_at_end: report ``info["is_success"]`` on the episode's last step only, where it is the
+            episode's outcome (default). The paper judges close_drawer on the final state, and
+            ``lerobot-eval`` counts an episode as a success if any step reports one; reporting at the end
+            makes the two agree. ``info["task_success"]`` always holds the tests on the episode so far.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / (scene.TIMESTEP * scene.FRAME_SKIP))}
@@ -80,6 +84,7 @@ class TableTopEnv(gym.Env):
         obs_type: str = "pixels_agent_pos",
         render_mode: str | None = "rgb_array",
         terminate_on_success: bool = False,
+        success_at_end: bool = True,
     ):
         self.task = check_task(task).name
         scene.check_variant(variant)
@@ -95,7 +100,13 @@ class TableTopEnv(gym.Env):
         self._max_episode_steps = self.episode_length  # read by lerobot-eval's rollout
         self.obs_type = obs_type
         self.render_mode = render_mode
+        if terminate_on_success and success_at_end:
+            raise ValueError(
+                "terminate_on_success=True needs success_at_end=False (a success must be reported when it "
+                "happens to end the episode there)."
+            )
         self.terminate_on_success = terminate_on_success
+        self.success_at_end = success_at_end
 
         self.model = scene.load_tabletop_model(self.variant, image_size=self.image_size)
         self.data = mujoco.MjData(self.model)
@@ -211,9 +222,11 @@ class TableTopEnv(gym.Env):
         self._step_count += 1
         self._states.append(self.environment_state())
         info = self._info()
+        truncated = self._step_count >= self.episode_length
+        if self.success_at_end and not truncated:
+            info["is_success"] = False  # decided on the last step (see the class docstring)
         success = info["is_success"]
         terminated = bool(success and self.terminate_on_success)
-        truncated = self._step_count >= self.episode_length
         return self._get_obs(), float(success), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
