@@ -30,6 +30,9 @@ class ClipRenderer:
         w, h = model.vis.global_.offwidth, model.vis.global_.offheight
         if max(w, h) > self.max_size:
             raise ValueError(f"offscreen buffer {w}x{h} exceeds the renderer's max_size={self.max_size}")
+        # Other renderers in this process (e.g. an env's mujoco.Renderer) may have made their own GL
+        # context current since; every GL call below must run in ours.
+        self._gl.make_current()
         self._free_model()
         self._model = model
         self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
@@ -39,6 +42,7 @@ class ClipRenderer:
     def render(self, data: mujoco.MjData, camera: str, height: int, width: int) -> np.ndarray:
         """(height, width, 3) uint8 image from the named camera of the bound model."""
         assert self._model is not None, "bind(model) first"
+        self._gl.make_current()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = mujoco.mj_name2id(self._model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
         mujoco.mjv_updateScene(
