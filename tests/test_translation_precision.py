@@ -1,0 +1,94 @@
+"""Translation precision (eval/translation_precision.py) on hand-made scores and a tiny in-memory library."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eval.translation_precision import (
+    CentredCosineSimilarity,
+    CosineSimilarity,
+    DVDScore,
+    PromptVideos,
+    RobotLibrary,
+    evaluate,
+    format_table,
+    resolve_k,
+    translation_precision,
+)
+from lerobot_vip.encoders import (
+    Conv3dBackbone,
+    Conv3dBackboneConfig,
+    PixelStatsEncoder,
+    PixelStatsEncoderConfig,
+    ViPVideoEncoder,
+)
+from lerobot_vip.similarity.dvd import DVDSimilarity
+
+
+def test_precision_counts_top_k():
+    successes = {"a": np.array([1, 0, 1, 0, 0, 0, 0, 0, 0, 0], bool), "b": np.array([0] * 9 + [1], bool)}
+    scores = np.array(
+        [
+            [9, 8, 7, 0, 0, 0, 0, 0, 0, 0],  # task a: top-2 = episodes 0, 1 -> 1/2
+            [1, 0, 9, 0, 0, 0, 0, 0, 0, 8],  # task a: top-2 = episodes 2, 9 -> 1/2
+            [0, 0, 0, 0, 0, 0, 0, 0, 0, 5],  # task b: episode 9 and the first tie (0) -> 1/2
+        ],
+        dtype=float,
+    )
+    r = translation_precision(scores, ["a", "a", "b"], successes, k=2)
+    assert r["a"]["precision_per_prompt"] == [0.5, 0.5] and r["a"]["base_rate"] == pytest.approx(0.2)
+    assert r["a"]["lift"] == pytest.approx(2.5) and r["a"]["num_prompts"] == 2
+    assert r["b"]["precision"] == 0.5 and r["b"]["num_positives"] == 1 and r["b"]["library_size"] == 10
+    with pytest.raises(KeyError, match="No success flags"):
+        translation_precision(scores[:1], ["c"], successes, k=2)
+    with pytest.raises(ValueError, match="k=11"):
+        translation_precision(scores, ["a", "a", "b"], successes, k=11)
+
+
+def test_k_is_one_percent_by_default():
+    assert resolve_k(800) == 8 and resolve_k(50) == 1 and resolve_k(800, k=3) == 3
+
+
+def moving_square(direction: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    video = rng.integers(0, 40, (8, 16, 16, 3), dtype=np.uint8)
+    for t in range(8):
+        x = 2 + t if direction == 0 else 12 - t
+        video[t, 6:10, x : x + 3] = 250
+    return video
+
+
+def test_evaluate_end_to_end_with_encoders():
+    library = RobotLibrary(
+        [moving_square(i % 2, i) for i in range(20)],
+        {"right": np.arange(20) % 2 == 0, "left": np.arange(20) % 2 == 1},
+        "env1",
+    )
+    prompts = PromptVideos([moving_square(0, 100), moving_square(1, 101)], ["right", "left"], "wild")
+    enc = PixelStatsEncoder(PixelStatsEncoderConfig())
+    backbone = Conv3dBackbone(Conv3dBackboneConfig(widths=[4]))
+    features = ViPVideoEncoder.from_backbone(backbone, head="none", num_frames=4, image_size=16)
+    sims = [
+        CosineSimilarity(enc, "pixel_stats"),
+        DVDScore(features, DVDSimilarity(features.embedding_dim, 8)),
+    ]
+    result = evaluate(sims, [library], [prompts], k=4, progress=False)
+    r = result["pixel_stats"]["env1"]["wild"]
+    assert set(r) == {"right", "left"} and r["right"]["base_rate"] == 0.5 and r["right"]["k"] == 4
+    assert r["right"]["precision"] == 1.0 and r["left"]["precision"] == 1.0  # pixel motion separates the two
+    assert "dvd" in result and "pixel_stats" in format_table(result)
+    with pytest.raises(ValueError, match="unique"):
+        evaluate(sims[:1], [library, library], [prompts], k=4, progress=False)
+
+
+def test_centred_cosine_centres_each_domain():
+    enc = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=4))
+    rng = np.random.default_rng(0)
+    prompts, library = rng.normal(size=(2, 4)), rng.normal(size=(6, 4)) + 5.0
+    sim = CentredCosineSimilarity(enc, "pixel_stats", human_mean=np.ones(4))
+    got = sim.scores(prompts, library)
+    p = (prompts - 1.0) / np.linalg.norm(prompts - 1.0, axis=1, keepdims=True)
+    c = library - library.mean(0)
+    np.testing.assert_allclose(got, p @ (c / np.linalg.norm(c, axis=1, keepdims=True)).T, rtol=1e-5)
+    assert sim.name == "pixel_stats_libcentred"
