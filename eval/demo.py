@@ -3,23 +3,25 @@
 Stages (each writes under ``--out``, default ``outputs/demo``; a stage whose output exists is reused,
 never overwritten, so a killed demo resumes where it stopped):
 
-1. encoder       the video encoder f_theta                          -> encoder/
-2. play data     TableTop random play, embedded with f_theta       -> play/   (LeRobotDataset)
-3. prompts       prompt videos for the paper's three tasks         -> prompts/prompts.json
-4. train         ``lerobot-train --policy.type=vip`` on the play data -> train/
-5. evaluate      ``lerobot-eval --env.type=vip_tabletop`` per task and prompt, prompted through
-                 ``--policy.prompt_set``                            -> eval/
-6. report        success per task vs the random-play base rate, and the translation precision of
-                 each prompt (share of the k retrieved play episodes that do the task)
-                                                                    -> report.json, report.md
+1. human videos  the generated Something-Something stand-in (``--prompts human``)  -> human/
+2. encoder       f_theta trained on the human train split only (``--prompts human``), or the
+                 training-free ``pixel_stats`` encoder (``--prompts robot``)        -> encoders/ | encoder/
+3. play data     TableTop random play, embedded with f_theta                        -> play/
+4. prompts       held-out human prompt videos per tier (in the wild, in the workspace), or
+                 scripted-expert robot videos                                       -> prompts/*.json
+5. train         ``lerobot-train --policy.type=vip`` on the play data               -> train/
+6. evaluate      ``lerobot-eval --env.type=vip_tabletop`` per tier, task and prompt, prompted
+                 through ``--policy.prompt_set``                                    -> eval/
+7. report        success per task vs the random-play base rate, and the translation precision of each
+                 prompt (share of the k retrieved play episodes that do the task)  -> report.json, .md
 
-Seeds: play episodes use seeds [0, N); prompt videos [2_000_000, ...); evaluation episodes
-[1_000_000, ...): the three ranges never overlap.
+Seeds: play episodes use seeds [0, N); robot prompt videos [2_000_000, ...); evaluation episodes
+[1_000_000, ...); human clips the builder's own (splits never share a style). Training seed 0.
 
-What runs today (and is said in the report): the encoder is the training-free ``pixel_stats`` encoder
-and the prompts are videos of the scripted robot expert ("robot prompts": the embodiment gap is not
-crossed, so this is the pipeline's plumbing and an upper reference, not the paper's zero-shot claim).
-The human-video stages replace both once the generated human dataset and the trained encoder land.
+``--prompts human`` (default) is the paper's zero-shot setting: the encoder never sees robot data, the
+policy never sees a task label, prompts are held-out human videos. ``--prompts robot`` prompts with
+videos of the scripted robot expert (no embodiment gap): a plumbing check and a reference, not the
+paper's claim. Every number comes with its episode count; one training seed, so no spread over seeds.
 """
 
 from __future__ import annotations
@@ -70,6 +72,65 @@ def stage_encoder(out: Path) -> Path:
     encoder.save_pretrained(path)
     print(f"training-free pixel_stats encoder (D=128) -> {path}")
     return path
+
+
+def stage_human_videos(out: Path, clips_per_class: int, prompts_per_task: int) -> Path:
+    path = out / "human"
+    if (path / "dataset_info.json").exists() or (path / "human_videos.json").exists():
+        print(f"reusing {path}")
+        return path
+    run(
+        [sys.executable, "-m", "dataset_builders.build_human_videos", "--out", str(path), "--clips-per-class",
+         str(clips_per_class), "--prompts-per-task", str(prompts_per_task), "--workers", "2"]
+        + (["--resume"] if path.exists() else []),
+        out / "logs" / "human.log",
+    )
+    return path
+
+
+def stage_trained_encoder(out: Path, human: Path, epochs: int) -> Path:
+    path = out / "encoders"
+    encoder = path / "vip"
+    if (path / "metrics.json").exists():
+        print(f"reusing {encoder}")
+        return encoder
+    if path.exists():
+        path.rename(path.with_name(f"encoders.failed-{int(time.time())}"))
+    run(
+        [sys.executable, "-m", "lerobot_vip.encoders.train_encoder", "--dataset", str(human), "--output-dir",
+         str(path), "--epochs", str(epochs), "--threads", "2", "--no-progress"],
+        out / "logs" / "encoder.log",
+    )
+    metrics = json.loads((path / "metrics.json").read_text())
+    print(f"encoder: human validation top-1 {metrics.get('validation_top1', float('nan')):.2f}")
+    return encoder
+
+
+def stage_human_prompts(out: Path, human: Path, tier: str, per_task: int) -> Path:
+    """Prompt set of held-out human clips (split prompts_<tier>) for the paper's three tasks."""
+    from lerobot_vip.envs.tabletop.tasks import TASKS
+    from lerobot_vip.human_video_dataset import load_human_videos
+
+    folder = out / "prompts"
+    index = folder / f"prompts_{tier}.json"
+    if index.exists():
+        print(f"reusing {index}")
+        return index
+    folder.mkdir(parents=True, exist_ok=True)
+    split = load_human_videos(human, split=f"prompts_{tier}")
+    entries: dict[str, dict] = {task: {"videos": [], "aliases": [TASKS[task].description]} for task in PAPER_TASKS}
+    for item in split:
+        task = item.get("robot_task")
+        if task in entries and len(entries[task]["videos"]) < per_task:
+            name = f"{tier}_{task}_{len(entries[task]['videos'])}.npy"
+            np.save(folder / name, item["frames"])
+            entries[task]["videos"].append(name)
+    missing = [t for t, e in entries.items() if len(e["videos"]) < per_task]
+    if missing:
+        raise RuntimeError(f"the human dataset has fewer than {per_task} {tier} prompts for {missing}")
+    index.write_text(json.dumps(entries, indent=2))
+    print(f"{per_task} held-out human prompts per task ({tier}) -> {index}")
+    return index
 
 
 def stage_play(out: Path, encoder: Path, episodes: int, variant: int) -> Path:
@@ -138,11 +199,13 @@ def stage_train(out: Path, play: Path, encoder: Path, steps: int, batch_size: in
     return checkpoint
 
 
-def stage_eval(out: Path, checkpoint: Path, prompts: Path, variant: int, episodes: int, per_task: int) -> dict:
+def stage_eval(
+    out: Path, checkpoint: Path, prompts: Path, tier: str, variant: int, episodes: int, per_task: int
+) -> dict:
     results = {}
     for t, task in enumerate(PAPER_TASKS):
         for i in range(per_task):
-            path = out / "eval" / f"{task}_prompt{i}"
+            path = out / "eval" / f"{tier}_{task}_prompt{i}"
             info_file = path / "eval_info.json"
             if not info_file.exists():
                 run(
@@ -150,11 +213,11 @@ def stage_eval(out: Path, checkpoint: Path, prompts: Path, variant: int, episode
                      f"--policy.prompt_index={i}", "--policy.device=cpu", "--env.type=vip_tabletop",
                      f"--env.task={task}", f"--env.variant={variant}", f"--eval.n_episodes={episodes}",
                      "--eval.batch_size=1", f"--seed={EVAL_SEED + 1000 * t}", f"--output_dir={path}"],
-                    out / "logs" / f"eval_{task}_{i}.log",
+                    out / "logs" / f"eval_{tier}_{task}_{i}.log",
                 )
             info = json.loads(info_file.read_text())
             results[(task, i)] = float(info["overall"]["pc_success"] if "overall" in info else info["aggregated"]["pc_success"])
-            print(f"{task} prompt {i}: success {results[(task, i)]:.0f}% over {episodes} episodes")
+            print(f"[{tier}] {task} prompt {i}: success {results[(task, i)]:.0f}% over {episodes} episodes")
     return results
 
 
@@ -182,10 +245,27 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
     return {"k": kk, "library_size": len(library), "precision": out, "base_rates": outcomes["base_rates"]}
 
 
+def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
+    rows = []
+    for task in PAPER_TASKS:
+        rates = [success[(task, i)] for i in range(per_task)]
+        precs = [tp["precision"][(task, i)] for i in range(per_task)]
+        rows.append({
+            "task": task,
+            "success_pct_mean": float(np.mean(rates)), "success_pct_per_prompt": rates,
+            "translation_precision_mean": float(np.mean(precs)), "translation_precision_per_prompt": precs,
+            "base_rate": tp["base_rates"][task],
+        })
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
+    parser.add_argument("--prompts", choices=["human", "robot"], default="human")
     parser.add_argument("--variant", type=int, default=1)
+    parser.add_argument("--human-clips-per-class", type=int, default=80)
+    parser.add_argument("--encoder-epochs", type=int, default=14)
     parser.add_argument("--play-episodes", type=int, default=400)
     parser.add_argument("--prompts-per-task", type=int, default=2)
     parser.add_argument("--train-steps", type=int, default=2000)
@@ -195,55 +275,63 @@ def main() -> None:
     start = time.perf_counter()
     out = args.out
     (out / "logs").mkdir(parents=True, exist_ok=True)
+    n = args.prompts_per_task
 
-    log("1/6 encoder")
-    encoder = stage_encoder(out)
-    log(f"2/6 play data: {args.play_episodes} random-play episodes, variant {args.variant}")
+    if args.prompts == "human":
+        log(f"1/7 human videos ({args.human_clips_per_class} train clips per class)")
+        human = stage_human_videos(out, args.human_clips_per_class, max(3, n))
+        log("2/7 encoder f_theta, trained on human videos only")
+        encoder = stage_trained_encoder(out, human, args.encoder_epochs)
+    else:
+        log("1-2/7 encoder: training-free pixel_stats (robot prompts)")
+        encoder = stage_encoder(out)
+    log(f"3/7 play data: {args.play_episodes} random-play episodes, variant {args.variant}")
     play = stage_play(out, encoder, args.play_episodes, args.variant)
-    log("3/6 prompts (robot-expert videos)")
-    prompts = stage_robot_prompts(out, args.variant, args.prompts_per_task)
-    log(f"4/6 lerobot-train --policy.type=vip ({args.train_steps} steps, batch {args.batch_size})")
+    log("4/7 prompts")
+    if args.prompts == "human":
+        prompt_sets = {tier: stage_human_prompts(out, human, tier, n) for tier in ("wild", "workspace")}
+    else:
+        prompt_sets = {"robot": stage_robot_prompts(out, args.variant, n)}
+    log(f"5/7 lerobot-train --policy.type=vip ({args.train_steps} steps, batch {args.batch_size})")
     checkpoint = stage_train(out, play, encoder, args.train_steps, args.batch_size)
-    log(f"5/6 lerobot-eval ({args.eval_episodes} episodes per task and prompt)")
-    success = stage_eval(out, checkpoint, prompts, args.variant, args.eval_episodes, args.prompts_per_task)
-    log("6/6 report")
-    tp = translation_precision(play, encoder, prompts, args.prompts_per_task)
-
-    rows = []
-    for task in PAPER_TASKS:
-        rates = [success[(task, i)] for i in range(args.prompts_per_task)]
-        precs = [tp["precision"][(task, i)] for i in range(args.prompts_per_task)]
-        rows.append({
-            "task": task,
-            "success_pct_mean": float(np.mean(rates)), "success_pct_per_prompt": rates,
-            "translation_precision_mean": float(np.mean(precs)), "translation_precision_per_prompt": precs,
-            "base_rate": tp["base_rates"][task],
-        })
+    log(f"6/7 lerobot-eval ({args.eval_episodes} episodes per task and prompt)")
+    tiers = {}
+    for tier, prompts in prompt_sets.items():
+        success = stage_eval(out, checkpoint, prompts, tier, args.variant, args.eval_episodes, n)
+        tp = translation_precision(play, encoder, prompts, n)
+        tiers[tier] = {"rows": report_rows(success, tp, n), "k": tp["k"], "library_size": tp["library_size"]}
+    log("7/7 report")
+    setting = (
+        "zero-shot: encoder trained on generated human videos only, held-out human prompts"
+        if args.prompts == "human"
+        else "robot prompts (scripted-expert videos) + training-free pixel_stats encoder: plumbing, not zero-shot"
+    )
     report = {
-        "setting": "robot prompts (scripted-expert videos) + training-free pixel_stats encoder: plumbing, not zero-shot",
-        "variant": args.variant, "play_episodes": args.play_episodes, "train_steps": args.train_steps,
-        "eval_episodes_per_prompt": args.eval_episodes, "prompts_per_task": args.prompts_per_task,
-        "k": tp["k"], "library_size": tp["library_size"],
-        "seeds": {"play": [0, args.play_episodes - 1], "prompts": PROMPT_SEED, "eval": EVAL_SEED, "train": 0},
-        "rows": rows, "minutes": (time.perf_counter() - start) / 60,
+        "setting": setting, "variant": args.variant, "play_episodes": args.play_episodes,
+        "train_steps": args.train_steps, "eval_episodes_per_prompt": args.eval_episodes, "prompts_per_task": n,
+        "seeds": {"play": [0, args.play_episodes - 1], "robot_prompts": PROMPT_SEED, "eval": EVAL_SEED, "train": 0},
+        "tiers": tiers, "minutes": (time.perf_counter() - start) / 60,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
-    lines = [
-        f"# ViP demo report ({report['setting']})", "",
-        f"variant {args.variant}; library {tp['library_size']} play episodes, k = {tp['k']}; "
-        f"{args.eval_episodes} eval episodes per prompt, {args.prompts_per_task} prompts per task; one training seed (0).", "",
-        "| task | success % (per prompt) | random-play base rate | translation precision (per prompt) |",
-        "|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['task']} | {r['success_pct_mean']:.0f} ({', '.join(f'{x:.0f}' for x in r['success_pct_per_prompt'])}) "
-            f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
-            f"({', '.join(f'{x:.2f}' for x in r['translation_precision_per_prompt'])}) |"
-        )
+    lines = [f"# ViP demo report ({setting})", ""]
+    for tier, result in tiers.items():
+        lines += [
+            f"## prompts: {tier}", "",
+            f"variant {args.variant}; library {result['library_size']} play episodes, k = {result['k']}; "
+            f"{args.eval_episodes} eval episodes per prompt, {n} prompts per task; one training seed (0).", "",
+            "| task | success % (per prompt) | random-play base rate | translation precision (per prompt) |",
+            "|---|---|---|---|",
+        ]
+        for r in result["rows"]:
+            lines.append(
+                f"| {r['task']} | {r['success_pct_mean']:.0f} ({', '.join(f'{x:.0f}' for x in r['success_pct_per_prompt'])}) "
+                f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
+                f"({', '.join(f'{x:.2f}' for x in r['translation_precision_per_prompt'])}) |"
+            )
+        lines.append("")
     (out / "report.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
-    print(f"\ndemo finished in {report['minutes']:.1f} min; report: {out / 'report.md'}")
+    print(f"demo finished in {report['minutes']:.1f} min; report: {out / 'report.md'}")
 
 
 if __name__ == "__main__":
