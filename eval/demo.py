@@ -222,8 +222,13 @@ def stage_eval(
 
 
 def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: int, k: str = "1%") -> dict:
-    """Share of the k retrieved play episodes that achieve the prompt's task (by the simulator)."""
+    """Share of the k retrieved play episodes that achieve the prompt's task (by the simulator), per prompt.
+
+    Ranks the policy's own library with the encoder's cosine similarity and scores the ranking with
+    ``eval.translation_precision.translation_precision`` against the evaluation-only outcome labels.
+    """
     from dataset_builders.build_play_dataset import load_episode_outcomes
+    from eval.translation_precision import translation_precision as precision_at_k
     from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
     from lerobot_vip.encoders import load_video_encoder
     from lerobot_vip.prompts import PromptSet
@@ -231,18 +236,18 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
 
     library = EmbeddingLibrary.from_dataset_root(play, "observation.video_embedding")
     outcomes = load_episode_outcomes(play)
-    success = {o["episode_index"]: o["success"] for o in outcomes["episodes"]}
+    by_episode = {o["episode_index"]: o["success"] for o in outcomes["episodes"]}
+    order = [int(e) for e in library.episode_index]
+    successes = {task: np.array([by_episode[e][task] for e in order]) for task in PAPER_TASKS}
     enc = load_video_encoder(encoder)
     prompt_set = PromptSet.from_json(prompts)
+    tasks = [task for task in PAPER_TASKS for _ in range(per_task)]
+    videos = [read_video(prompt_set.video_for(task, i)) for task in PAPER_TASKS for i in range(per_task)]
+    scores = library.scores(torch.from_numpy(enc.encode_batch(videos))).numpy()  # (P, N)
     kk = KnnK.parse(k).resolve(len(library))
-    out = {}
-    for task in PAPER_TASKS:
-        for i in range(per_task):
-            e_h = torch.from_numpy(enc.encode(read_video(prompt_set.video_for(task, i))))
-            idx, _ = library.topk(e_h, kk)
-            hits = [success[int(library.episode_index[j])][task] for j in idx]
-            out[(task, i)] = float(np.mean(hits))
-    return {"k": kk, "library_size": len(library), "precision": out, "base_rates": outcomes["base_rates"]}
+    result = precision_at_k(scores, tasks, successes, kk)
+    precision = {(task, i): float(result[task]["precision_per_prompt"][i]) for task in PAPER_TASKS for i in range(per_task)}
+    return {"k": kk, "library_size": len(library), "precision": precision, "base_rates": outcomes["base_rates"]}
 
 
 def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:

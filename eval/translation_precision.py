@@ -115,8 +115,10 @@ class DVDScore:
 
 
 def resolve_k(library_size: int, k: int | None = None, k_fraction: float = 0.01) -> int:
-    """k = ``k`` if given, else max(1, round(k_fraction * N))."""
-    return int(k) if k else max(1, round(k_fraction * library_size))
+    """k = ``k`` if given, else the policy's rule for a fraction of the library (``KnnK``: ceil, >= 1)."""
+    from lerobot_vip.embedding_library import KnnK
+
+    return int(k) if k else KnnK(k_fraction, is_fraction=True).resolve(library_size)
 
 
 def translation_precision(
