@@ -13,7 +13,6 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import lerobot_vip.envs  # noqa: E402,F401  (registers vip_tabletop)
-
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig  # noqa: E402
 from lerobot_vip.processor_vip import ViPPromptRetrievalStep, make_vip_pre_post_processors  # noqa: E402
 

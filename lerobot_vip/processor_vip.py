@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
+from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import (
     PolicyAction,
     PolicyProcessorPipeline,
@@ -30,7 +31,6 @@ from lerobot.processor import (
     ProcessorStepRegistry,
 )
 from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
-from lerobot.lerobot_types import EnvTransition, TransitionKey
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
 from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
@@ -224,7 +224,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
 
 
 def _batch_size(observation: dict[str, Any]) -> int:
-    for key, value in observation.items():
+    for value in observation.values():
         if isinstance(value, torch.Tensor) and value.ndim >= 1:
             return int(value.shape[0])
     raise ValueError(f"Cannot infer the batch size from observation keys {sorted(observation)}.")

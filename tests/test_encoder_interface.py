@@ -5,7 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig, VideoInputError, load_video_encoder
+from lerobot_vip.encoders import (
+    PixelStatsEncoder,
+    PixelStatsEncoderConfig,
+    VideoInputError,
+    load_video_encoder,
+)
 
 
 def clip(rng, t=10, h=20, w=20):
