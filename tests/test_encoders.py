@@ -282,3 +282,17 @@ def test_train_all_with_a_frozen_videomae(tmp_path):
         loaded.config.num_frames,
         loaded.config.image_size,
     ) == (4, 32)
+
+
+def test_merge_clips_maps_labels_by_class_name():
+    import numpy as np
+    import torch
+
+    from lerobot_vip.encoders.human_clips import HumanClips, merge_clips
+
+    base = HumanClips(torch.zeros(3, 2, 3, 4, 4, dtype=torch.uint8), np.array([0, 1, 2]), {0: "a", 1: "b", 2: "c"})
+    extra = HumanClips(torch.ones(2, 2, 3, 4, 4, dtype=torch.uint8), np.array([0, 1]), {0: "c", 1: "a"})
+    merged = merge_clips(base, extra)
+    assert merged.labels.tolist() == [0, 1, 2, 2, 0] and len(merged) == 5
+    with pytest.raises(ValueError, match="not in the base split"):
+        merge_clips(base, HumanClips(extra.clips, np.array([0, 0]), {0: "zzz"}))

@@ -88,3 +88,18 @@ def load_human_split(
     return preprocess_items(
         load_human_videos(path_or_repo_id, split=split), encoder, f"{split} clip", progress
     )
+
+
+def merge_clips(base: HumanClips, extra: HumanClips) -> HumanClips:
+    """``base`` + ``extra``, with ``extra``'s labels mapped onto ``base``'s ids by class name.
+
+    Two splits of one dataset may number their classes differently (a split holding fewer classes);
+    the class name is the shared key. A class unknown to ``base`` raises.
+    """
+    id_of = {name: label for label, name in base.class_names.items()}
+    unknown = sorted({name for name in extra.class_names.values() if name not in id_of})
+    if unknown:
+        raise ValueError(f"classes {unknown} are not in the base split ({sorted(id_of)}).")
+    labels = np.array([id_of[extra.class_names[int(label)]] for label in extra.labels], dtype=np.int64)
+    return HumanClips(torch.cat([base.clips, extra.clips]), np.concatenate([base.labels, labels]), base.class_names)
+

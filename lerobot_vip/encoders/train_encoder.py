@@ -30,7 +30,7 @@ import torch
 
 from lerobot_vip.encoders.augment import VideoAugmentation
 from lerobot_vip.encoders.conv3d import Conv3dBackbone, Conv3dBackboneConfig
-from lerobot_vip.encoders.human_clips import HumanClips, load_human_split
+from lerobot_vip.encoders.human_clips import HumanClips, load_human_split, merge_clips
 from lerobot_vip.encoders.human_metrics import classification_accuracy, retrieval_metrics
 from lerobot_vip.encoders.training import (
     extract_view_features,
@@ -65,6 +65,10 @@ class TrainEncoderConfig:
     batch_size: int = 32
     lr: float = 3e-3
     max_train_clips: int = 0  # 0 = all
+    # Also train on the dataset's "train_workspace" split: human clips filmed in the robot's TableTop scene
+    # (no robot in them). A named variant, not the paper's setting: the robot's scene is seen in training,
+    # so the in-workspace prompt tier then has no unseen scenes. Measured: docs/bridge_experiments.md (e6).
+    include_workspace_train: bool = False
     # augmentations (both stages); never a horizontal flip: left/right classes exist
     grayscale_prob: float = 0.0
     zoom_out_prob: float = 0.0
@@ -242,12 +246,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     t0 = time.perf_counter()
     train = load_human_split(cfg.dataset, "train", probe, cfg.progress)
     val = load_human_split(cfg.dataset, "validation", probe, cfg.progress)
+    if cfg.include_workspace_train:
+        try:
+            workspace = load_human_split(cfg.dataset, "train_workspace", probe, cfg.progress)
+        except (KeyError, ValueError, FileNotFoundError) as err:
+            raise ValueError(
+                f"--include-workspace-train: '{cfg.dataset}' has no usable train_workspace split ({err}); build it "
+                "with dataset_builders.build_human_videos --workspace-train-clips-per-class N."
+            ) from err
+        train = merge_clips(train, workspace)
     if cfg.max_train_clips and len(train) > cfg.max_train_clips:
         keep = np.random.default_rng(cfg.seed).permutation(len(train))[: cfg.max_train_clips]
         train = HumanClips(train.clips[torch.as_tensor(keep)], train.labels[keep], train.class_names)
     load_seconds = time.perf_counter() - t0
     metrics = train_all(cfg, train, val)
     metrics["timings"]["load_seconds"] = load_seconds
+    metrics["training_scenes"] = "wild+workspace (named variant)" if cfg.include_workspace_train else "wild only"
     Path(cfg.output_dir, "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(json.dumps(metrics, indent=2))
     return metrics
