@@ -38,10 +38,11 @@ class ViPPolicy(PreTrainedPolicy):
         config.validate_features()
         self.config = config
         self.model = ViPModel(config)
-        # Lets CLI overrides of a loaded checkpoint (--policy.prompt_set=...) reach its saved preprocessor.
-        from lerobot_vip.processor_vip import publish_policy_retrieval_settings
+        if config.pretrained_path:
+            # A loaded checkpoint: lets CLI overrides (--policy.prompt_set=...) reach its saved preprocessor.
+            from lerobot_vip.processor_vip import publish_policy_retrieval_settings
 
-        publish_policy_retrieval_settings(config)
+            publish_policy_retrieval_settings(config)
         self.reset()
 
     def get_optim_params(self) -> dict:

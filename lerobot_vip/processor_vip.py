@@ -48,7 +48,8 @@ _ACTIVE_POLICY_SETTINGS: dict[str, Any] = {}
 
 
 def publish_policy_retrieval_settings(config: ViPConfig) -> None:
-    """Called by ViPPolicy.__init__: make its prompt/encoder settings visible to retrieval steps."""
+    """Called by ViPPolicy.__init__ for a loaded checkpoint: make its prompt/encoder settings visible to
+    retrieval steps built afterwards in this process (the last loaded policy wins)."""
     _ACTIVE_POLICY_SETTINGS.clear()
     _ACTIVE_POLICY_SETTINGS.update({name: getattr(config, name) for name in RETRIEVAL_SETTINGS})
 
