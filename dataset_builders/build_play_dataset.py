@@ -114,7 +114,9 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
             for _ in tqdm(pool.imap_unordered(_generate, todo), total=len(todo), desc="episodes", unit="ep"):
                 pass
     elapsed = time.perf_counter() - start
-    print(f"generated {len(todo)} episodes in {elapsed:.1f} s ({len(todo) / elapsed:.2f} episodes/s, {args.workers} workers)")
+    print(
+        f"generated {len(todo)} episodes in {elapsed:.1f} s ({len(todo) / elapsed:.2f} episodes/s, {args.workers} workers)"
+    )
 
 
 def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
@@ -131,9 +133,16 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
         encoder = load_video_encoder(args.encoder)
     s = args.image_size
     features = {
-        "observation.image": {"dtype": "video" if args.videos else "image", "shape": (s, s, 3),
-                              "names": ["height", "width", "channels"]},
-        "observation.state": {"dtype": "float32", "shape": (4,), "names": ["ee_x", "ee_y", "ee_z", "gripper"]},
+        "observation.image": {
+            "dtype": "video" if args.videos else "image",
+            "shape": (s, s, 3),
+            "names": ["height", "width", "channels"],
+        },
+        "observation.state": {
+            "dtype": "float32",
+            "shape": (4,),
+            "names": ["ee_x", "ee_y", "ee_z", "gripper"],
+        },
         "observation.environment_state": {"dtype": "float32", "shape": (9,), "names": None},
         "action": {"dtype": "float32", "shape": (4,), "names": ["dx", "dy", "dz", "gripper"]},
     }
@@ -164,7 +173,9 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
                 frame[OBS_VIDEO_EMBEDDING] = embedding
             dataset.add_frame(frame)
         dataset.save_episode()
-        outcomes.append({"episode_index": index, "seed": int(ep["seed"]), "success": json.loads(str(ep["success"]))})
+        outcomes.append(
+            {"episode_index": index, "seed": int(ep["seed"]), "success": json.loads(str(ep["success"]))}
+        )
     dataset.finalize()
     meta = {
         "note": "Evaluation-only labels (simulator success tests); ViP training never reads this file.",
@@ -185,12 +196,16 @@ def load_episode_outcomes(root: str | Path) -> dict:
     """The evaluation-only per-episode success labels written beside a play dataset."""
     path = Path(root) / OUTCOMES_FILE
     if not path.is_file():
-        raise FileNotFoundError(f"'{path}' not found: '{root}' was not built by dataset_builders.build_play_dataset.")
+        raise FileNotFoundError(
+            f"'{path}' not found: '{root}' was not built by dataset_builders.build_play_dataset."
+        )
     return json.loads(path.read_text())
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--variant", type=int, default=1, choices=[1, 2, 3, 4])
     parser.add_argument("--episodes", type=int, default=800)
@@ -215,7 +230,9 @@ def main(argv: list[str] | None = None) -> None:
     if not args.keep_staging:
         shutil.rmtree(staging)
     rates = ", ".join(f"{t} {r:.1%}" for t, r in meta["base_rates"].items())
-    print(f"wrote {args.episodes} episodes (variant {args.variant}, seeds {meta['seeds']}) to {out}\nbase rates: {rates}")
+    print(
+        f"wrote {args.episodes} episodes (variant {args.variant}, seeds {meta['seeds']}) to {out}\nbase rates: {rates}"
+    )
 
 
 if __name__ == "__main__":

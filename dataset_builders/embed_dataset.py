@@ -46,13 +46,17 @@ def compute_episode_embeddings(dataset, encoder: VideoEncoder, camera_key: str) 
     return np.stack(out).astype(np.float32)
 
 
-def embed_dataset(dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None):
+def embed_dataset(
+    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None
+):
     """A copy of ``dataset`` with ``observation.video_embedding`` on every frame; returns the new dataset."""
     from lerobot.datasets.dataset_tools import add_features
 
     output_dir = Path(output_dir)
     if output_dir.exists():
-        raise FileExistsError(f"Output '{output_dir}' already exists; choose another --output-dir or remove it.")
+        raise FileExistsError(
+            f"Output '{output_dir}' already exists; choose another --output-dir or remove it."
+        )
     if OBS_VIDEO_EMBEDDING in dataset.meta.features:
         raise ValueError(f"Dataset '{dataset.repo_id}' already has '{OBS_VIDEO_EMBEDDING}'.")
     per_episode = compute_episode_embeddings(dataset, encoder, camera_key)  # (E, D)
@@ -60,16 +64,23 @@ def embed_dataset(dataset, encoder: VideoEncoder, camera_key: str, output_dir: s
     per_frame = per_episode[episode_of_frame]  # (N, D): constant within each episode
     info = {"dtype": "float32", "shape": [encoder.embedding_dim], "names": None}
     return add_features(
-        dataset, {OBS_VIDEO_EMBEDDING: (per_frame, info)}, output_dir=output_dir, repo_id=repo_id or dataset.repo_id
+        dataset,
+        {OBS_VIDEO_EMBEDDING: (per_frame, info)},
+        output_dir=output_dir,
+        repo_id=repo_id or dataset.repo_id,
     )
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--repo-id", required=True)
     parser.add_argument("--root", default=None, help="local dataset root (default: the LeRobot cache / Hub)")
     parser.add_argument("--encoder", required=True, help="encoder directory or Hub id")
-    parser.add_argument("--camera-key", default=None, help="camera feature to embed (default: the first camera)")
+    parser.add_argument(
+        "--camera-key", default=None, help="camera feature to embed (default: the first camera)"
+    )
     parser.add_argument("--output-dir", required=True)
     parser.add_argument("--output-repo-id", default=None)
     parser.add_argument("--push-to-hub", action="store_true")
@@ -81,8 +92,10 @@ def main() -> None:
     camera_key = args.camera_key or dataset.meta.camera_keys[0]
     encoder = load_video_encoder(args.encoder)
     new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id)
-    print(f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with D={encoder.embedding_dim} "
-          f"from '{camera_key}' -> {args.output_dir}")
+    print(
+        f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with D={encoder.embedding_dim} "
+        f"from '{camera_key}' -> {args.output_dir}"
+    )
     if args.push_to_hub:
         new.push_to_hub()
 

@@ -37,7 +37,9 @@ def make_policy(use_images: bool, image_size: int, embedding_dim: int = 128) -> 
         OBS_VIDEO_EMBEDDING: PolicyFeature(type=FeatureType.STATE, shape=(embedding_dim,)),
     }
     if use_images:
-        inputs["observation.image"] = PolicyFeature(type=FeatureType.VISUAL, shape=(3, image_size, image_size))
+        inputs["observation.image"] = PolicyFeature(
+            type=FeatureType.VISUAL, shape=(3, image_size, image_size)
+        )
     config = ViPConfig(
         device="cpu",
         use_images=use_images,
@@ -48,8 +50,12 @@ def make_policy(use_images: bool, image_size: int, embedding_dim: int = 128) -> 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (the env uses the other core)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--threads", type=int, default=1, help="torch intra-op threads (the env uses the other core)"
+    )
     parser.add_argument("--image-size", type=int, default=96)
     parser.add_argument("--repeats", type=int, default=200)
     args = parser.parse_args()
@@ -79,7 +85,9 @@ def main() -> None:
         library = EmbeddingLibrary(torch.randn(size, 128, generator=gen))
         query = torch.randn(128, generator=gen)
         k = KnnK.parse("1%").resolve(size)
-        median, p90 = time_ms(lambda library=library, query=query, k=k: library.translate(query, k), repeats=20, warmup=2)
+        median, p90 = time_ms(
+            lambda library=library, query=query, k=k: library.translate(query, k), repeats=20, warmup=2
+        )
         print(f"  N = {size:>9,}  k = {k:>6,}  {median:8.2f} ms median, {p90:8.2f} ms p90")
 
 

@@ -49,7 +49,12 @@ def log(msg: str) -> None:
 def run(cmd: list[str], log_file: Path) -> None:
     """Run a CLI, teeing its output to ``log_file``; fail with the log's tail."""
     print("$ " + " ".join(cmd), flush=True)
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    env = {
+        **os.environ,
+        "HF_HUB_OFFLINE": "1",
+        "WANDB_MODE": "disabled",
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+    }
     with open(log_file, "w") as f:
         proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
     if proc.returncode != 0:
@@ -68,7 +73,9 @@ def stage_encoder(out: Path) -> Path:
     if path.exists():
         print(f"reusing {path}")
         return path
-    encoder = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=128, num_frames=16, image_size=32, grid_size=8))
+    encoder = PixelStatsEncoder(
+        PixelStatsEncoderConfig(embedding_dim=128, num_frames=16, image_size=32, grid_size=8)
+    )
     encoder.save_pretrained(path)
     print(f"training-free pixel_stats encoder (D=128) -> {path}")
     return path
@@ -80,8 +87,19 @@ def stage_human_videos(out: Path, clips_per_class: int, prompts_per_task: int) -
         print(f"reusing {path}")
         return path
     run(
-        [sys.executable, "-m", "dataset_builders.build_human_videos", "--out", str(path), "--clips-per-class",
-         str(clips_per_class), "--prompts-per-task", str(prompts_per_task), "--workers", "2"]
+        [
+            sys.executable,
+            "-m",
+            "dataset_builders.build_human_videos",
+            "--out",
+            str(path),
+            "--clips-per-class",
+            str(clips_per_class),
+            "--prompts-per-task",
+            str(prompts_per_task),
+            "--workers",
+            "2",
+        ]
         + (["--resume"] if path.exists() else []),
         out / "logs" / "human.log",
     )
@@ -97,8 +115,20 @@ def stage_trained_encoder(out: Path, human: Path, epochs: int) -> Path:
     if path.exists():
         path.rename(path.with_name(f"encoders.failed-{int(time.time())}"))
     run(
-        [sys.executable, "-m", "lerobot_vip.encoders.train_encoder", "--dataset", str(human), "--output-dir",
-         str(path), "--epochs", str(epochs), "--threads", "2", "--no-progress"],
+        [
+            sys.executable,
+            "-m",
+            "lerobot_vip.encoders.train_encoder",
+            "--dataset",
+            str(human),
+            "--output-dir",
+            str(path),
+            "--epochs",
+            str(epochs),
+            "--threads",
+            "2",
+            "--no-progress",
+        ],
         out / "logs" / "encoder.log",
     )
     metrics = json.loads((path / "metrics.json").read_text())
@@ -118,7 +148,9 @@ def stage_human_prompts(out: Path, human: Path, tier: str, per_task: int) -> Pat
         return index
     folder.mkdir(parents=True, exist_ok=True)
     split = load_human_videos(human, split=f"prompts_{tier}")
-    entries: dict[str, dict] = {task: {"videos": [], "aliases": [TASKS[task].description]} for task in PAPER_TASKS}
+    entries: dict[str, dict] = {
+        task: {"videos": [], "aliases": [TASKS[task].description]} for task in PAPER_TASKS
+    }
     for item in split:
         task = item.get("robot_task")
         if task in entries and len(entries[task]["videos"]) < per_task:
@@ -139,8 +171,23 @@ def stage_play(out: Path, encoder: Path, episodes: int, variant: int) -> Path:
         print(f"reusing {path}")
         return path
     run(
-        [sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(path), "--variant", str(variant),
-         "--episodes", str(episodes), "--workers", "2", "--encoder", str(encoder), "--seed", "0"],
+        [
+            sys.executable,
+            "-m",
+            "dataset_builders.build_play_dataset",
+            "--out",
+            str(path),
+            "--variant",
+            str(variant),
+            "--episodes",
+            str(episodes),
+            "--workers",
+            "2",
+            "--encoder",
+            str(encoder),
+            "--seed",
+            "0",
+        ],
         out / "logs" / "play.log",
     )
     return path
@@ -181,18 +228,32 @@ def stage_train(out: Path, play: Path, encoder: Path, steps: int, batch_size: in
         print(f"reusing {checkpoint}")
         return checkpoint
     if checkpoint.exists():  # an interrupted run with a saved checkpoint: LeRobot resumes it
-        run([bin_path("lerobot-train"), f"--config_path={checkpoint / 'train_config.json'}", "--resume=true"],
-            out / "logs" / "train_resume.log")
+        run(
+            [bin_path("lerobot-train"), f"--config_path={checkpoint / 'train_config.json'}", "--resume=true"],
+            out / "logs" / "train_resume.log",
+        )
         done_marker.touch()
         return checkpoint
     if path.exists():  # a run killed before its first checkpoint: nothing to keep, set aside (not deleted)
         path.rename(path.with_name(f"train.failed-{int(time.time())}"))
     run(
-        [bin_path("lerobot-train"), "--policy.type=vip", "--dataset.repo_id=local/vip_tabletop_play",
-         f"--dataset.root={play}", "--policy.device=cpu", "--policy.push_to_hub=false",
-         f"--policy.encoder_path={encoder}", f"--steps={steps}", f"--batch_size={batch_size}",
-         "--num_workers=1", f"--save_freq={max(1, steps // 3)}", "--log_freq=100", "--wandb.enable=false", "--seed=0",
-         f"--output_dir={path}"],
+        [
+            bin_path("lerobot-train"),
+            "--policy.type=vip",
+            "--dataset.repo_id=local/vip_tabletop_play",
+            f"--dataset.root={play}",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            f"--policy.encoder_path={encoder}",
+            f"--steps={steps}",
+            f"--batch_size={batch_size}",
+            "--num_workers=1",
+            f"--save_freq={max(1, steps // 3)}",
+            "--log_freq=100",
+            "--wandb.enable=false",
+            "--seed=0",
+            f"--output_dir={path}",
+        ],
         out / "logs" / "train.log",
     )
     done_marker.touch()
@@ -209,14 +270,26 @@ def stage_eval(
             info_file = path / "eval_info.json"
             if not info_file.exists():
                 run(
-                    [bin_path("lerobot-eval"), f"--policy.path={checkpoint}", f"--policy.prompt_set={prompts}",
-                     f"--policy.prompt_index={i}", "--policy.device=cpu", "--env.type=vip_tabletop",
-                     f"--env.task={task}", f"--env.variant={variant}", f"--eval.n_episodes={episodes}",
-                     "--eval.batch_size=1", f"--seed={EVAL_SEED + 1000 * t}", f"--output_dir={path}"],
+                    [
+                        bin_path("lerobot-eval"),
+                        f"--policy.path={checkpoint}",
+                        f"--policy.prompt_set={prompts}",
+                        f"--policy.prompt_index={i}",
+                        "--policy.device=cpu",
+                        "--env.type=vip_tabletop",
+                        f"--env.task={task}",
+                        f"--env.variant={variant}",
+                        f"--eval.n_episodes={episodes}",
+                        "--eval.batch_size=1",
+                        f"--seed={EVAL_SEED + 1000 * t}",
+                        f"--output_dir={path}",
+                    ],
                     out / "logs" / f"eval_{tier}_{task}_{i}.log",
                 )
             info = json.loads(info_file.read_text())
-            results[(task, i)] = float(info["overall"]["pc_success"] if "overall" in info else info["aggregated"]["pc_success"])
+            results[(task, i)] = float(
+                info["overall"]["pc_success"] if "overall" in info else info["aggregated"]["pc_success"]
+            )
             print(f"[{tier}] {task} prompt {i}: success {results[(task, i)]:.0f}% over {episodes} episodes")
     return results
 
@@ -246,8 +319,17 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
     scores = library.scores(torch.from_numpy(enc.encode_batch(videos))).numpy()  # (P, N)
     kk = KnnK.parse(k).resolve(len(library))
     result = precision_at_k(scores, tasks, successes, kk)
-    precision = {(task, i): float(result[task]["precision_per_prompt"][i]) for task in PAPER_TASKS for i in range(per_task)}
-    return {"k": kk, "library_size": len(library), "precision": precision, "base_rates": outcomes["base_rates"]}
+    precision = {
+        (task, i): float(result[task]["precision_per_prompt"][i])
+        for task in PAPER_TASKS
+        for i in range(per_task)
+    }
+    return {
+        "k": kk,
+        "library_size": len(library),
+        "precision": precision,
+        "base_rates": outcomes["base_rates"],
+    }
 
 
 def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
@@ -255,17 +337,23 @@ def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
     for task in PAPER_TASKS:
         rates = [success[(task, i)] for i in range(per_task)]
         precs = [tp["precision"][(task, i)] for i in range(per_task)]
-        rows.append({
-            "task": task,
-            "success_pct_mean": float(np.mean(rates)), "success_pct_per_prompt": rates,
-            "translation_precision_mean": float(np.mean(precs)), "translation_precision_per_prompt": precs,
-            "base_rate": tp["base_rates"][task],
-        })
+        rows.append(
+            {
+                "task": task,
+                "success_pct_mean": float(np.mean(rates)),
+                "success_pct_per_prompt": rates,
+                "translation_precision_mean": float(np.mean(precs)),
+                "translation_precision_per_prompt": precs,
+                "base_rate": tp["base_rates"][task],
+            }
+        )
     return rows
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--prompts", choices=["human", "robot"], default="human")
     parser.add_argument("--variant", type=int, default=1)
@@ -312,18 +400,30 @@ def main() -> None:
         else "robot prompts (scripted-expert videos) + training-free pixel_stats encoder: plumbing, not zero-shot"
     )
     report = {
-        "setting": setting, "variant": args.variant, "play_episodes": args.play_episodes,
-        "train_steps": args.train_steps, "eval_episodes_per_prompt": args.eval_episodes, "prompts_per_task": n,
-        "seeds": {"play": [0, args.play_episodes - 1], "robot_prompts": PROMPT_SEED, "eval": EVAL_SEED, "train": 0},
-        "tiers": tiers, "minutes": (time.perf_counter() - start) / 60,
+        "setting": setting,
+        "variant": args.variant,
+        "play_episodes": args.play_episodes,
+        "train_steps": args.train_steps,
+        "eval_episodes_per_prompt": args.eval_episodes,
+        "prompts_per_task": n,
+        "seeds": {
+            "play": [0, args.play_episodes - 1],
+            "robot_prompts": PROMPT_SEED,
+            "eval": EVAL_SEED,
+            "train": 0,
+        },
+        "tiers": tiers,
+        "minutes": (time.perf_counter() - start) / 60,
     }
     (out / "report.json").write_text(json.dumps(report, indent=2))
     lines = [f"# ViP demo report ({setting})", ""]
     for tier, result in tiers.items():
         lines += [
-            f"## prompts: {tier}", "",
+            f"## prompts: {tier}",
+            "",
             f"variant {args.variant}; library {result['library_size']} play episodes, k = {result['k']}; "
-            f"{args.eval_episodes} eval episodes per prompt, {n} prompts per task; one training seed (0).", "",
+            f"{args.eval_episodes} eval episodes per prompt, {n} prompts per task; one training seed (0).",
+            "",
             "| task | success % (per prompt) | random-play base rate | translation precision (per prompt) |",
             "|---|---|---|---|",
         ]

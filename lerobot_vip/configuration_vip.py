@@ -108,9 +108,13 @@ class ViPConfig(PreTrainedConfig):
                 f"ViPConfig.n_action_steps must be in [1, chunk_size={self.chunk_size}], got {self.n_action_steps}."
             )
         if self.n_obs_steps != 1:
-            raise ValueError(f"ViPConfig.n_obs_steps must be 1 (the policy sees the current step), got {self.n_obs_steps}.")
+            raise ValueError(
+                f"ViPConfig.n_obs_steps must be 1 (the policy sees the current step), got {self.n_obs_steps}."
+            )
         if self.similarity not in SIMILARITIES:
-            raise ValueError(f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {SIMILARITIES}.")
+            raise ValueError(
+                f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {SIMILARITIES}."
+            )
         KnnK.parse(self.knn_k)  # raises with the accepted forms
         if self.prompt_video and self.prompt_set:
             raise ValueError("Set either ViPConfig.prompt_video or ViPConfig.prompt_set, not both.")
@@ -177,7 +181,11 @@ class ViPConfig(PreTrainedConfig):
                 "The ViP policy has neither camera features nor 'observation.state' to observe the robot; "
                 f"the dataset provides {sorted(features)}."
             )
-        if not self.use_images and OBS_STATE not in features and not (self.use_env_state and OBS_ENV_STATE in features):
+        if (
+            not self.use_images
+            and OBS_STATE not in features
+            and not (self.use_env_state and OBS_ENV_STATE in features)
+        ):
             raise ValueError(
                 "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
                 "'observation.environment_state' with use_env_state=True) in the dataset."

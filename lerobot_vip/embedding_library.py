@@ -69,9 +69,13 @@ class EmbeddingLibrary:
         similarity: "cosine" (default, the paper's d) or "dot".
     """
 
-    def __init__(self, embeddings: torch.Tensor, episode_index: torch.Tensor | None = None, similarity: str = "cosine"):
+    def __init__(
+        self, embeddings: torch.Tensor, episode_index: torch.Tensor | None = None, similarity: str = "cosine"
+    ):
         if embeddings.ndim != 2 or embeddings.shape[0] == 0:
-            raise ValueError(f"The embedding library must be a non-empty (N, D) matrix, got shape {tuple(embeddings.shape)}.")
+            raise ValueError(
+                f"The embedding library must be a non-empty (N, D) matrix, got shape {tuple(embeddings.shape)}."
+            )
         if similarity not in SIMILARITIES:
             raise ValueError(f"similarity={similarity!r} is not supported; choose one of {SIMILARITIES}.")
         self.embeddings = embeddings.float().contiguous()  # (N, D)
@@ -96,7 +100,9 @@ class EmbeddingLibrary:
         s = q @ self._keys.T
         return s[0] if single else s
 
-    def topk(self, query: torch.Tensor, k: int, chunk_size: int = 262_144) -> tuple[torch.Tensor, torch.Tensor]:
+    def topk(
+        self, query: torch.Tensor, k: int, chunk_size: int = 262_144
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Indices and scores of the k most similar entries, best first: (Q, k) each (or (k,) for a (D,) query)."""
         single = query.ndim == 1
         q = self._prepare(query)  # (Q, D)

@@ -144,7 +144,9 @@ class ViPModel(nn.Module):
                 for key in self.image_keys
             }
         )
-        in_dim = len(self.image_keys) * config.image_feature_dim + config.state_input_dim() + config.embedding_dim
+        in_dim = (
+            len(self.image_keys) * config.image_feature_dim + config.state_input_dim() + config.embedding_dim
+        )
         layers: list[nn.Module] = []
         for _ in range(config.n_hidden_layers):
             layers += [nn.Linear(in_dim, config.hidden_dim), nn.LayerNorm(config.hidden_dim), nn.Mish()]
@@ -199,4 +201,3 @@ class ViPModel(nn.Module):
 def gaussian_nll(target: Tensor, mean: Tensor, log_std: Tensor) -> Tensor:
     """Elementwise -log N(target | mean, exp(log_std)^2)."""
     return 0.5 * ((target - mean) / log_std.exp()) ** 2 + log_std + 0.5 * math.log(2 * math.pi)
-

@@ -154,7 +154,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
     def state_dict(self) -> dict[str, torch.Tensor]:
         if self.library is None:
             return {}
-        return {"library_embeddings": self.library.embeddings, "library_episode_index": self.library.episode_index}
+        return {
+            "library_embeddings": self.library.embeddings,
+            "library_episode_index": self.library.episode_index,
+        }
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         if "library_embeddings" not in state:
@@ -174,7 +177,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
     ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
         obs = dict(features.get(PipelineFeatureType.OBSERVATION, {}))
-        obs.setdefault(OBS_VIDEO_EMBEDDING, PolicyFeature(type=FeatureType.STATE, shape=(self.embedding_dim,)))
+        obs.setdefault(
+            OBS_VIDEO_EMBEDDING, PolicyFeature(type=FeatureType.STATE, shape=(self.embedding_dim,))
+        )
         return {**features, PipelineFeatureType.OBSERVATION: obs}
 
     # --- helpers --------------------------------------------------------------------------------------
@@ -251,7 +256,9 @@ def make_vip_pre_post_processors(
 ]:
     """ViP's pipelines. The library D^e comes from ``dataset_meta`` (or the metadata ``make_policy`` left on
     the config as ``_runtime_dataset_meta`` during ``lerobot-train``)."""
-    dataset_meta = dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
+    dataset_meta = (
+        dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
+    )
     library = None
     if dataset_meta is not None:
         library = build_library_from_dataset_meta(dataset_meta, config.similarity)

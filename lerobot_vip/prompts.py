@@ -41,13 +41,17 @@ class PromptSet:
     def from_json(cls, path: str | Path) -> PromptSet:
         path = Path(path).expanduser()
         if not path.is_file():
-            raise PromptSetError(f"Prompt set '{path}' does not exist; pass a JSON file mapping task names to videos.")
+            raise PromptSetError(
+                f"Prompt set '{path}' does not exist; pass a JSON file mapping task names to videos."
+            )
         try:
             raw = json.loads(path.read_text())
         except json.JSONDecodeError as err:
             raise PromptSetError(f"Prompt set '{path}' is not valid JSON ({err}).") from err
         if not isinstance(raw, dict) or not raw:
-            raise PromptSetError(f"Prompt set '{path}' must be a non-empty JSON object mapping task names to videos.")
+            raise PromptSetError(
+                f"Prompt set '{path}' must be a non-empty JSON object mapping task names to videos."
+            )
         videos: dict[str, list[Path]] = {}
         aliases: dict[str, str] = {}
         for task, entry in raw.items():

@@ -23,8 +23,10 @@ def read_video(path: str | Path) -> np.ndarray:
     """Decode a video (file, .npy or frame directory) to uint8 frames of shape (T, H, W, 3)."""
     path = Path(path).expanduser()
     if not path.exists():
-        raise PromptVideoError(f"Prompt video '{path}' does not exist; check the path (relative paths in a prompt set "
-                               "are resolved against the prompt-set file's folder).")
+        raise PromptVideoError(
+            f"Prompt video '{path}' does not exist; check the path (relative paths in a prompt set "
+            "are resolved against the prompt-set file's folder)."
+        )
     try:
         if path.is_dir():
             frames = _read_frame_dir(path)
@@ -40,18 +42,24 @@ def read_video(path: str | Path) -> np.ndarray:
     except PromptVideoError:
         raise
     except Exception as err:  # noqa: BLE001 - decoder errors vary by backend; re-raised with the file named
-        raise PromptVideoError(f"Prompt video '{path}' could not be read ({type(err).__name__}: {err}); "
-                               "re-encode it (e.g. ffmpeg -i in.ext -c:v libx264 out.mp4).") from err
+        raise PromptVideoError(
+            f"Prompt video '{path}' could not be read ({type(err).__name__}: {err}); "
+            "re-encode it (e.g. ffmpeg -i in.ext -c:v libx264 out.mp4)."
+        ) from err
     if not isinstance(frames, np.ndarray) or frames.size == 0 or len(frames) == 0:
         raise PromptVideoError(f"Prompt video '{path}' holds no frames; record or export it again.")
     if frames.ndim == 3:
         raise PromptVideoError(f"Prompt video '{path}' has grayscale frames {frames.shape}; save it as RGB.")
     if frames.ndim != 4 or frames.shape[-1] not in (3, 4):
-        raise PromptVideoError(f"Prompt video '{path}' has frames of shape {frames.shape}; expected (T, H, W, 3).")
+        raise PromptVideoError(
+            f"Prompt video '{path}' has frames of shape {frames.shape}; expected (T, H, W, 3)."
+        )
     if frames.shape[-1] == 4:
         raise PromptVideoError(f"Prompt video '{path}' has 4 channels (RGBA); save it as RGB (drop alpha).")
     if frames.dtype != np.uint8:
-        raise PromptVideoError(f"Prompt video '{path}' has dtype {frames.dtype}; expected uint8 frames in [0, 255].")
+        raise PromptVideoError(
+            f"Prompt video '{path}' has dtype {frames.dtype}; expected uint8 frames in [0, 255]."
+        )
     return frames
 
 
@@ -90,7 +98,9 @@ def write_video(path: str | Path, frames: np.ndarray, fps: int = 10) -> Path:
         for frame in frames:
             if width % 2 or height % 2:
                 frame = np.pad(frame, ((0, height % 2), (0, width % 2), (0, 0)), mode="edge")
-            for packet in stream.encode(av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")):
+            for packet in stream.encode(
+                av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
+            ):
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)

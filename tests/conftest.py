@@ -20,7 +20,9 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(0)
 
 
-def synthetic_episode_frames(rng: np.random.Generator, kind: int, length: int, size: int = IMAGE_SIZE) -> np.ndarray:
+def synthetic_episode_frames(
+    rng: np.random.Generator, kind: int, length: int, size: int = IMAGE_SIZE
+) -> np.ndarray:
     """(T, size, size, 3) uint8: a bright square moving right (kind 0) or down (kind 1) on noise."""
     frames = rng.integers(0, 40, size=(length, size, size, 3), dtype=np.uint8)
     for t in range(length):
@@ -30,7 +32,9 @@ def synthetic_episode_frames(rng: np.random.Generator, kind: int, length: int, s
     return frames
 
 
-def build_tiny_dataset(root: Path, encoder, n_episodes: int = 6, length: int = 12, with_embedding: bool = True):
+def build_tiny_dataset(
+    root: Path, encoder, n_episodes: int = 6, length: int = 12, with_embedding: bool = True
+):
     """A LeRobotDataset (images stored as PNG, not video, for speed) with ``n_episodes`` of two kinds.
 
     Features: observation.image (24x24x3), observation.state (4,), observation.environment_state (3,),
@@ -39,13 +43,21 @@ def build_tiny_dataset(root: Path, encoder, n_episodes: int = 6, length: int = 1
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     features = {
-        "observation.image": {"dtype": "image", "shape": (IMAGE_SIZE, IMAGE_SIZE, 3), "names": ["height", "width", "channels"]},
+        "observation.image": {
+            "dtype": "image",
+            "shape": (IMAGE_SIZE, IMAGE_SIZE, 3),
+            "names": ["height", "width", "channels"],
+        },
         "observation.state": {"dtype": "float32", "shape": (4,), "names": None},
         "observation.environment_state": {"dtype": "float32", "shape": (3,), "names": None},
         "action": {"dtype": "float32", "shape": (4,), "names": None},
     }
     if with_embedding:
-        features["observation.video_embedding"] = {"dtype": "float32", "shape": (encoder.embedding_dim,), "names": None}
+        features["observation.video_embedding"] = {
+            "dtype": "float32",
+            "shape": (encoder.embedding_dim,),
+            "names": None,
+        }
     dataset = LeRobotDataset.create("local/vip_tiny", fps=10, features=features, root=root, use_videos=False)
     rng = np.random.default_rng(1)
     for episode in range(n_episodes):
@@ -56,7 +68,9 @@ def build_tiny_dataset(root: Path, encoder, n_episodes: int = 6, length: int = 1
             direction = np.array([1.0, 0.0] if kind == 0 else [0.0, 1.0], dtype=np.float32)
             frame = {
                 "observation.image": frames[t],
-                "observation.state": np.concatenate([direction * t / length, rng.normal(size=2)]).astype(np.float32),
+                "observation.state": np.concatenate([direction * t / length, rng.normal(size=2)]).astype(
+                    np.float32
+                ),
                 "observation.environment_state": rng.normal(size=3).astype(np.float32),
                 "action": np.concatenate([direction, rng.uniform(-0.1, 0.1, size=2)]).astype(np.float32),
                 "task": "play",
@@ -79,7 +93,9 @@ def dataset_builder():
 def pixel_encoder():
     from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
 
-    return PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=EMBED_DIM, num_frames=6, image_size=16, grid_size=4))
+    return PixelStatsEncoder(
+        PixelStatsEncoderConfig(embedding_dim=EMBED_DIM, num_frames=6, image_size=16, grid_size=4)
+    )
 
 
 @pytest.fixture(scope="session")

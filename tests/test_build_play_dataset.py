@@ -22,8 +22,13 @@ def test_dataset_has_lerobot_layout_embedding_and_no_task_labels(built):
 
     ds = LeRobotDataset("local/vip_tabletop_play", root=built)
     assert ds.meta.total_episodes == 3 and ds.meta.total_frames == 3 * 60
-    assert {"observation.image", "observation.state", "observation.environment_state", "action",
-            "observation.video_embedding"} <= set(ds.meta.features)
+    assert {
+        "observation.image",
+        "observation.state",
+        "observation.environment_state",
+        "action",
+        "observation.video_embedding",
+    } <= set(ds.meta.features)
     assert set(ds.meta.tasks.index) == {"random play"}  # one constant string: no task label per episode
     item = ds[0]
     assert item["observation.image"].shape == (3, 32, 32)

@@ -10,7 +10,9 @@ from lerobot_vip.embedding_library import EmbeddingLibrary
 
 @pytest.fixture(scope="module")
 def plain_dataset(tmp_path_factory, pixel_encoder, dataset_builder):
-    return dataset_builder(tmp_path_factory.mktemp("plain") / "ds", pixel_encoder, n_episodes=3, length=9, with_embedding=False)
+    return dataset_builder(
+        tmp_path_factory.mktemp("plain") / "ds", pixel_encoder, n_episodes=3, length=9, with_embedding=False
+    )
 
 
 def test_embeddings_equal_encoding_the_full_episode(tmp_path, plain_dataset, pixel_encoder):

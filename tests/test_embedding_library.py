@@ -44,7 +44,15 @@ def test_dot_similarity_uses_raw_vectors():
 
 @pytest.mark.parametrize(
     ("spec", "size", "expected"),
-    [("1%", 1000, 10), ("0.5%", 1000, 5), ("0.01", 1000, 10), ("10", 1000, 10), (3, 1000, 3), ("1%", 30, 1), ("50", 20, 20)],
+    [
+        ("1%", 1000, 10),
+        ("0.5%", 1000, 5),
+        ("0.01", 1000, 10),
+        ("10", 1000, 10),
+        (3, 1000, 3),
+        ("1%", 30, 1),
+        ("50", 20, 20),
+    ],
 )
 def test_knn_k_resolution(spec, size, expected):
     assert KnnK.parse(spec).resolve(size) == expected
@@ -73,7 +81,9 @@ def test_library_from_dataset_has_one_embedding_per_episode(tiny_dataset, pixel_
     assert len(lib) == tiny_dataset.meta.total_episodes
     assert lib.dim == pixel_encoder.embedding_dim
     first_frame_of_ep2 = tiny_dataset[int(tiny_dataset.meta.episodes[2]["dataset_from_index"])]
-    np.testing.assert_allclose(lib.embeddings[2].numpy(), first_frame_of_ep2["observation.video_embedding"].numpy())
+    np.testing.assert_allclose(
+        lib.embeddings[2].numpy(), first_frame_of_ep2["observation.video_embedding"].numpy()
+    )
 
 
 def test_library_from_dataset_without_embedding_says_how_to_fix(tmp_path, pixel_encoder, dataset_builder):

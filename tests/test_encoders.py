@@ -290,7 +290,9 @@ def test_merge_clips_maps_labels_by_class_name():
 
     from lerobot_vip.encoders.human_clips import HumanClips, merge_clips
 
-    base = HumanClips(torch.zeros(3, 2, 3, 4, 4, dtype=torch.uint8), np.array([0, 1, 2]), {0: "a", 1: "b", 2: "c"})
+    base = HumanClips(
+        torch.zeros(3, 2, 3, 4, 4, dtype=torch.uint8), np.array([0, 1, 2]), {0: "a", 1: "b", 2: "c"}
+    )
     extra = HumanClips(torch.ones(2, 2, 3, 4, 4, dtype=torch.uint8), np.array([0, 1]), {0: "c", 1: "a"})
     merged = merge_clips(base, extra)
     assert merged.labels.tolist() == [0, 1, 2, 2, 0] and len(merged) == 5

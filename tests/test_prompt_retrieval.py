@@ -25,8 +25,12 @@ def observation(batch=1):
 
 def make_step(library, encoder_dir, **kwargs):
     return ViPPromptRetrievalStep(
-        embedding_dim=library.dim, knn_k="2", encoder_path=str(encoder_dir), library=library,
-        use_policy_settings=False, **kwargs
+        embedding_dim=library.dim,
+        knn_k="2",
+        encoder_path=str(encoder_dir),
+        library=library,
+        use_policy_settings=False,
+        **kwargs,
     )
 
 
@@ -51,10 +55,14 @@ def test_retrieval_finds_episodes_of_the_prompted_kind(library, encoder_dir, pro
     """The tiny dataset alternates two kinds of motion (even episodes right, odd down)."""
     step = make_step(library, encoder_dir, prompt_set=str(prompt_dir / "prompts.json"))
     for task, kind in (("move_right", 0), ("move_down", 1)):
-        e_h = torch.from_numpy(step._get_encoder(str(encoder_dir)).encode(np.load(prompt_dir / f"{['right', 'down'][kind]}.npy")))
+        e_h = torch.from_numpy(
+            step._get_encoder(str(encoder_dir)).encode(np.load(prompt_dir / f"{['right', 'down'][kind]}.npy"))
+        )
         idx, _ = library.topk(e_h, 2)
         assert all(int(library.episode_index[i]) % 2 == kind for i in idx), (task, idx)
-        torch.testing.assert_close(run(step, observation(), task)[OBS_VIDEO_EMBEDDING][0], library.embeddings[idx].mean(0))
+        torch.testing.assert_close(
+            run(step, observation(), task)[OBS_VIDEO_EMBEDDING][0], library.embeddings[idx].mean(0)
+        )
 
 
 def test_existing_embedding_passes_through(library, encoder_dir):
@@ -88,10 +96,16 @@ def test_no_prompt_configured_says_which_flag(library, encoder_dir):
     [
         (lambda d: d / "missing.mp4", "does not exist"),
         (lambda d: (d / "bad.mp4").write_bytes(b"not a video") and d / "bad.mp4", "could not be read"),
-        (lambda d: np.save(d / "empty.npy", np.zeros((0, 8, 8, 3), np.uint8)) or d / "empty.npy", "no frames"),
+        (
+            lambda d: np.save(d / "empty.npy", np.zeros((0, 8, 8, 3), np.uint8)) or d / "empty.npy",
+            "no frames",
+        ),
         (lambda d: np.save(d / "gray.npy", np.zeros((5, 8, 8), np.uint8)) or d / "gray.npy", "grayscale"),
         (lambda d: np.save(d / "rgba.npy", np.zeros((5, 8, 8, 4), np.uint8)) or d / "rgba.npy", "RGBA"),
-        (lambda d: np.save(d / "short.npy", np.zeros((1, 8, 8, 3), np.uint8)) or d / "short.npy", "at least 2"),
+        (
+            lambda d: np.save(d / "short.npy", np.zeros((1, 8, 8, 3), np.uint8)) or d / "short.npy",
+            "at least 2",
+        ),
         (lambda d: (d / "x.txt").write_text("hi") and d / "x.txt", "unsupported extension"),
     ],
 )
@@ -112,7 +126,9 @@ def test_mp4_prompt_round_trip(tmp_path, library, encoder_dir, prompt_dir):
 def test_encoder_library_dimension_mismatch(tmp_path, library, prompt_dir):
     from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
 
-    other = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=library.dim + 4)).save_pretrained(tmp_path / "enc16")
+    other = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=library.dim + 4)).save_pretrained(
+        tmp_path / "enc16"
+    )
     step = make_step(library, other, prompt_video=str(prompt_dir / "right.npy"))
     with pytest.raises(ValueError, match="re-embed"):
         run(step, observation())
@@ -130,7 +146,9 @@ def test_malformed_prompt_set(tmp_path, library, encoder_dir):
         run(step, observation(), "close_drawer")
 
 
-def test_pipeline_built_from_dataset_saves_and_reloads_the_library(tmp_path, tiny_dataset, encoder_dir, prompt_dir):
+def test_pipeline_built_from_dataset_saves_and_reloads_the_library(
+    tmp_path, tiny_dataset, encoder_dir, prompt_dir
+):
     from lerobot.utils.feature_utils import dataset_to_policy_features
 
     features = dataset_to_policy_features(tiny_dataset.meta.features)
@@ -145,7 +163,9 @@ def test_pipeline_built_from_dataset_saves_and_reloads_the_library(tmp_path, tin
     config.validate_features()
     pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
     pre.save_pretrained(tmp_path / "proc")
-    loaded = PolicyProcessorPipeline.from_pretrained(tmp_path / "proc", config_filename="policy_preprocessor.json")
+    loaded = PolicyProcessorPipeline.from_pretrained(
+        tmp_path / "proc", config_filename="policy_preprocessor.json"
+    )
     step = next(s for s in loaded.steps if isinstance(s, ViPPromptRetrievalStep))
     original = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
     assert torch.equal(step.library.embeddings, original.library.embeddings)

@@ -37,7 +37,9 @@ def make_batch(b=5, chunk_size=1, use_images=True, seed=0):
     batch = {
         "observation.state": torch.randn(b, S, generator=g),
         OBS_VIDEO_EMBEDDING: torch.randn(b, D, generator=g),
-        "action": torch.randn(b, chunk_size, A, generator=g) if chunk_size > 1 else torch.randn(b, A, generator=g),
+        "action": torch.randn(b, chunk_size, A, generator=g)
+        if chunk_size > 1
+        else torch.randn(b, A, generator=g),
     }
     if chunk_size > 1:
         batch["action_is_pad"] = torch.zeros(b, chunk_size, dtype=torch.bool)

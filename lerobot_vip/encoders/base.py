@@ -40,7 +40,9 @@ def register_encoder(encoder_type: str):
 
     def wrap(cls: type[VideoEncoder]) -> type[VideoEncoder]:
         if encoder_type in _ENCODER_REGISTRY and _ENCODER_REGISTRY[encoder_type] is not cls:
-            raise ValueError(f"Encoder type '{encoder_type}' is already registered by {_ENCODER_REGISTRY[encoder_type]}")
+            raise ValueError(
+                f"Encoder type '{encoder_type}' is already registered by {_ENCODER_REGISTRY[encoder_type]}"
+            )
         cls.encoder_type = encoder_type
         _ENCODER_REGISTRY[encoder_type] = cls
         return cls
@@ -128,7 +130,9 @@ class VideoEncoder(nn.Module, ABC):
     def __init__(self, config: VideoEncoderConfig):
         super().__init__()
         if not isinstance(config, self.config_class):
-            raise TypeError(f"{type(self).__name__} expects a {self.config_class.__name__}, got {type(config).__name__}")
+            raise TypeError(
+                f"{type(self).__name__} expects a {self.config_class.__name__}, got {type(config).__name__}"
+            )
         self.config = config
 
     @property
@@ -160,7 +164,9 @@ class VideoEncoder(nn.Module, ABC):
         for start in range(0, len(clips), batch_size):
             chunk = [
                 self.preprocess(validate_frames(c, self.config.min_frames, s))
-                for c, s in zip(clips[start : start + batch_size], sources[start : start + batch_size], strict=True)
+                for c, s in zip(
+                    clips[start : start + batch_size], sources[start : start + batch_size], strict=True
+                )
             ]
             out.append(self.embed(torch.stack(chunk).to(device)).float().cpu())
         self.train(was_training)
@@ -254,7 +260,9 @@ def load_video_encoder(
                 f"the directory is from another backbone or dimension.\n{err}"
             ) from err
     elif any(True for _ in encoder.parameters()):
-        raise FileNotFoundError(f"'{directory}' has no {WEIGHTS_NAME} for a {encoder_type} encoder with weights.")
+        raise FileNotFoundError(
+            f"'{directory}' has no {WEIGHTS_NAME} for a {encoder_type} encoder with weights."
+        )
     if expected_dim is not None and encoder.embedding_dim != expected_dim:
         raise ValueError(
             f"Encoder '{path_or_repo_id}' produces {encoder.embedding_dim}-dimensional embeddings but "

@@ -101,5 +101,6 @@ def merge_clips(base: HumanClips, extra: HumanClips) -> HumanClips:
     if unknown:
         raise ValueError(f"classes {unknown} are not in the base split ({sorted(id_of)}).")
     labels = np.array([id_of[extra.class_names[int(label)]] for label in extra.labels], dtype=np.int64)
-    return HumanClips(torch.cat([base.clips, extra.clips]), np.concatenate([base.labels, labels]), base.class_names)
-
+    return HumanClips(
+        torch.cat([base.clips, extra.clips]), np.concatenate([base.labels, labels]), base.class_names
+    )

@@ -38,18 +38,24 @@ class PixelStatsEncoder(VideoEncoder):
         in_dim = 3 * 3 * config.grid_size**2
         generator = torch.Generator().manual_seed(config.seed)
         # Saved with the encoder so a checkpoint does not depend on torch's RNG staying the same.
-        self.register_buffer("projection", torch.randn(in_dim, config.embedding_dim, generator=generator) / in_dim**0.5)
+        self.register_buffer(
+            "projection", torch.randn(in_dim, config.embedding_dim, generator=generator) / in_dim**0.5
+        )
 
     def preprocess(self, frames: np.ndarray) -> torch.Tensor:
         idx = sample_frame_indices(len(frames), self.config.num_frames)
-        clip = torch.from_numpy(np.ascontiguousarray(frames[idx])).permute(0, 3, 1, 2).float() / 255.0  # (T, 3, H, W)
+        clip = (
+            torch.from_numpy(np.ascontiguousarray(frames[idx])).permute(0, 3, 1, 2).float() / 255.0
+        )  # (T, 3, H, W)
         size = self.config.image_size
         return F.interpolate(clip, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
 
     def embed(self, clips: torch.Tensor) -> torch.Tensor:
         # clips: (B, T, 3, S, S)
         b, t = clips.shape[:2]
-        grid = F.adaptive_avg_pool2d(clips.flatten(0, 1), self.config.grid_size).reshape(b, t, -1)  # (B, T, 3*s*s)
+        grid = F.adaptive_avg_pool2d(clips.flatten(0, 1), self.config.grid_size).reshape(
+            b, t, -1
+        )  # (B, T, 3*s*s)
         mean = grid.mean(1)
         motion = (grid[:, 1:] - grid[:, :-1]).abs().mean(1) if t > 1 else torch.zeros_like(mean)
         change = grid[:, -1] - grid[:, 0]

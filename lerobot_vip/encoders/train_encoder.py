@@ -261,7 +261,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     load_seconds = time.perf_counter() - t0
     metrics = train_all(cfg, train, val)
     metrics["timings"]["load_seconds"] = load_seconds
-    metrics["training_scenes"] = "wild+workspace (named variant)" if cfg.include_workspace_train else "wild only"
+    metrics["training_scenes"] = (
+        "wild+workspace (named variant)" if cfg.include_workspace_train else "wild only"
+    )
     Path(cfg.output_dir, "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(json.dumps(metrics, indent=2))
     return metrics
