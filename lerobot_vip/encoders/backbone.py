@@ -19,22 +19,12 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-_BACKBONE_REGISTRY: dict[str, type[VideoBackbone]] = {}
+from lerobot_vip.encoders.base import make_type_registry
 
-
-def register_backbone(backbone_type: str):
-    """Class decorator: make a backbone constructible from the ``backbone_type`` stored in an encoder config."""
-
-    def wrap(cls: type[VideoBackbone]) -> type[VideoBackbone]:
-        if backbone_type in _BACKBONE_REGISTRY and _BACKBONE_REGISTRY[backbone_type] is not cls:
-            raise ValueError(
-                f"Backbone type '{backbone_type}' is already registered by {_BACKBONE_REGISTRY[backbone_type]}"
-            )
-        cls.backbone_type = backbone_type
-        _BACKBONE_REGISTRY[backbone_type] = cls
-        return cls
-
-    return wrap
+_BACKBONE_REGISTRY, register_backbone = make_type_registry("Backbone", "backbone_type")
+register_backbone.__doc__ = (
+    "Class decorator: make a backbone constructible from the ``backbone_type`` in an encoder config."
+)
 
 
 def available_backbone_types() -> list[str]:

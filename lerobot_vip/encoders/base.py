@@ -28,26 +28,33 @@ from torch import nn
 CONFIG_NAME = "config.json"
 WEIGHTS_NAME = "model.safetensors"
 
-_ENCODER_REGISTRY: dict[str, type[VideoEncoder]] = {}
+
+def make_type_registry(kind: str, attribute: str):
+    """(registry dict, class decorator): ``@register("name")`` stores the class under ``name`` and sets
+    ``cls.<attribute> = name``, so a saved config's type string finds its class again."""
+    registry: dict[str, type] = {}
+
+    def register(type_name: str):
+        def wrap(cls: type) -> type:
+            if type_name in registry and registry[type_name] is not cls:
+                raise ValueError(f"{kind} type '{type_name}' is already registered by {registry[type_name]}")
+            setattr(cls, attribute, type_name)
+            registry[type_name] = cls
+            return cls
+
+        return wrap
+
+    return registry, register
 
 
 class VideoInputError(ValueError):
     """A prompt or episode video does not match what the encoder accepts."""
 
 
-def register_encoder(encoder_type: str):
-    """Class decorator: make an encoder loadable by the ``encoder_type`` stored in its config.json."""
-
-    def wrap(cls: type[VideoEncoder]) -> type[VideoEncoder]:
-        if encoder_type in _ENCODER_REGISTRY and _ENCODER_REGISTRY[encoder_type] is not cls:
-            raise ValueError(
-                f"Encoder type '{encoder_type}' is already registered by {_ENCODER_REGISTRY[encoder_type]}"
-            )
-        cls.encoder_type = encoder_type
-        _ENCODER_REGISTRY[encoder_type] = cls
-        return cls
-
-    return wrap
+_ENCODER_REGISTRY, register_encoder = make_type_registry("Encoder", "encoder_type")
+register_encoder.__doc__ = (
+    "Class decorator: make an encoder loadable by the ``encoder_type`` stored in its config.json."
+)
 
 
 def available_encoder_types() -> list[str]:
@@ -98,6 +105,22 @@ def sample_frame_indices(num_available: int, num_frames: int) -> np.ndarray:
     failing; encoders reject clips below their ``min_frames``.
     """
     return np.round(np.linspace(0, num_available - 1, num_frames)).astype(np.int64)
+
+
+def sample_and_resize(frames: np.ndarray, num_frames: int, image_size: int) -> torch.Tensor:
+    """uint8 (T, H, W, 3) -> float (num_frames, 3, S, S) in [0, 1]: uniform frame sampling, then a
+    bilinear, antialiased resize to S = image_size (skipped when the frames already have that size)."""
+    import torch.nn.functional as F
+
+    idx = sample_frame_indices(len(frames), num_frames)
+    clip = (
+        torch.from_numpy(np.ascontiguousarray(frames[idx])).permute(0, 3, 1, 2).float() / 255.0
+    )  # (T, 3, H, W)
+    if clip.shape[-2:] != (image_size, image_size):
+        clip = F.interpolate(
+            clip, size=(image_size, image_size), mode="bilinear", align_corners=False, antialias=True
+        )
+    return clip
 
 
 @dataclasses.dataclass

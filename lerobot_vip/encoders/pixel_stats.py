@@ -18,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from lerobot_vip.encoders.base import VideoEncoder, VideoEncoderConfig, register_encoder, sample_frame_indices
+from lerobot_vip.encoders.base import VideoEncoder, VideoEncoderConfig, register_encoder, sample_and_resize
 
 
 @dataclasses.dataclass
@@ -43,12 +43,7 @@ class PixelStatsEncoder(VideoEncoder):
         )
 
     def preprocess(self, frames: np.ndarray) -> torch.Tensor:
-        idx = sample_frame_indices(len(frames), self.config.num_frames)
-        clip = (
-            torch.from_numpy(np.ascontiguousarray(frames[idx])).permute(0, 3, 1, 2).float() / 255.0
-        )  # (T, 3, H, W)
-        size = self.config.image_size
-        return F.interpolate(clip, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
+        return sample_and_resize(frames, self.config.num_frames, self.config.image_size)  # (T, 3, S, S)
 
     def embed(self, clips: torch.Tensor) -> torch.Tensor:
         # clips: (B, T, 3, S, S)

@@ -24,7 +24,7 @@ import torch
 import torch.nn.functional as F
 
 from lerobot_vip.encoders.backbone import VideoBackbone, make_backbone
-from lerobot_vip.encoders.base import VideoEncoder, VideoEncoderConfig, register_encoder, sample_frame_indices
+from lerobot_vip.encoders.base import VideoEncoder, VideoEncoderConfig, register_encoder, sample_and_resize
 from lerobot_vip.encoders.projection import ProjectionHead
 
 HEADS = ("projection", "none", "class_probs")
@@ -122,16 +122,7 @@ class ViPVideoEncoder(VideoEncoder):
         return type(self).from_backbone(self.backbone, head=head, embedding_dim=embedding_dim, **kwargs)
 
     def preprocess(self, frames: np.ndarray) -> torch.Tensor:
-        idx = sample_frame_indices(len(frames), self.config.num_frames)
-        clip = (
-            torch.from_numpy(np.ascontiguousarray(frames[idx])).permute(0, 3, 1, 2).float() / 255.0
-        )  # (T, 3, H, W)
-        size = self.config.image_size
-        if clip.shape[-2:] != (size, size):
-            clip = F.interpolate(
-                clip, size=(size, size), mode="bilinear", align_corners=False, antialias=True
-            )
-        return clip  # (num_frames, 3, S, S)
+        return sample_and_resize(frames, self.config.num_frames, self.config.image_size)  # (T, 3, S, S)
 
     def represent(self, clips: torch.Tensor) -> torch.Tensor:
         """f^b: (B, T, 3, S, S) -> (B, R)."""
