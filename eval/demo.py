@@ -55,8 +55,14 @@ def run(cmd: list[str], log_file: Path) -> None:
         "WANDB_MODE": "disabled",
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
     }
-    with open(log_file, "w") as f:
-        proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
+    with open(log_file, "wb") as f:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+        # Stream as it comes (progress bars included) to the terminal and the log.
+        for chunk in iter(lambda: proc.stdout.read1(4096), b""):
+            sys.stdout.buffer.write(chunk)
+            sys.stdout.flush()
+            f.write(chunk)
+        proc.wait()
     if proc.returncode != 0:
         tail = log_file.read_text()[-3000:]
         raise RuntimeError(f"command failed ({proc.returncode}); last lines of {log_file}:\n{tail}")
