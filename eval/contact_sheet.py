@@ -46,21 +46,17 @@ def class_clips(
 
 
 def robot_frame(size: int) -> np.ndarray | None:
-    """A (size, size, 3) frame of the TableTop scene (variant 1) from its camera, or None without the env."""
+    """A (size, size, 3) first observation of the TableTop env (variant 1, seed 0, the arm at its start
+    pose), as the policy sees it, or None without the env."""
     try:
-        import mujoco
-
-        from lerobot_vip.envs.tabletop.scene import CAMERA_NAME, load_tabletop_model
+        from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
     except ImportError:
         return None
-    from dataset_builders.human_videos.render import ClipRenderer
-
-    model = load_tabletop_model(1, image_size=(size, size))
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    with ClipRenderer(max(256, size)) as r:
-        r.bind(model)
-        return r.render(data, CAMERA_NAME, size, size)
+    env = TableTopEnv(variant=1, image_size=(size, size))
+    try:
+        return env.reset(seed=0)[0]["pixels"]
+    finally:
+        env.close()
 
 
 def contact_sheet(clips: dict[str, np.ndarray], robot: np.ndarray | None) -> Image.Image:

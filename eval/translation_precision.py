@@ -157,6 +157,36 @@ def translation_precision(
     return out
 
 
+def library_separability(
+    embeddings: np.ndarray, successes: dict[str, np.ndarray], k: int = 10, tasks: tuple[str, ...] = TASKS
+) -> dict[str, Any]:
+    """How well the library's own embeddings tell episodes apart by what they did (robot side only).
+
+    ``mean_pairwise_cosine`` over distinct episodes, and per task the self-kNN precision: for each positive
+    episode, the share of its ``k`` most cosine-similar other episodes that are positive too (itself
+    excluded), beside the base rate. It bounds both retrieval and what a policy conditioned on the
+    embeddings can follow.
+    """
+    z = np.asarray(embeddings, dtype=np.float64)
+    z = z / np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
+    n = len(z)
+    if n < k + 1:
+        raise ValueError(f"library_separability needs more than k={k} episodes, got {n}.")
+    sim = z @ z.T  # (N, N)
+    mean_cos = float((sim.sum() - np.trace(sim)) / (n * (n - 1)))
+    np.fill_diagonal(sim, -np.inf)
+    nearest = np.argsort(-sim, axis=1, kind="stable")[:, :k]  # (N, k)
+    out: dict[str, Any] = {"mean_pairwise_cosine": mean_cos, "k": k, "library_size": n}
+    for task in tasks:
+        pos = np.asarray(successes[task], dtype=bool)
+        out[task] = {
+            "precision": float(pos[nearest[pos]].mean()) if pos.any() else float("nan"),
+            "base_rate": float(pos.mean()),
+            "positives": int(pos.sum()),
+        }
+    return out
+
+
 def evaluate(
     similarities: list[Similarity],
     libraries: list[RobotLibrary],
@@ -282,17 +312,20 @@ def build_play_library(
 
     Episode i runs from seed ``seed + i``, as ``behaviours.rollout`` does. Only the ``num_frames`` frames the
     encoder samples from the 60 per-step observations (the frames a LeRobotDataset of the episode holds) are
-    rendered, so embedding them equals embedding the full video. Success flags come from
+    rendered, so embedding them equals embedding the full video. The cache file names the scene version
+    (``scene.SCENE_VERSION``), so a library rendered by other cameras is never reused. Success flags come from
     ``tasks.achieved_tasks`` on the whole trajectory of simulator states. Cached as an .npz in ``cache_dir``.
     """
     from lerobot_vip.encoders.base import sample_frame_indices
     from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay
+    from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
     from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
     from lerobot_vip.envs.tabletop.tasks import achieved_tasks
 
     h, w = image_size
     cache = (
-        Path(cache_dir) / f"play_env{variant}_n{num_episodes}_s{seed}_{h}x{w}_f{num_frames}.npz"
+        Path(cache_dir)
+        / f"play_env{variant}_n{num_episodes}_s{seed}_{h}x{w}_f{num_frames}_scene{SCENE_VERSION}.npz"
         if cache_dir
         else None
     )

@@ -31,6 +31,7 @@ from lerobot.processor import (
     ProcessorStepRegistry,
 )
 from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+from lerobot.utils.constants import OBS_STATE
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
 from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
@@ -41,17 +42,20 @@ logger = logging.getLogger(__name__)
 
 RETRIEVAL_SETTINGS = ("encoder_path", "prompt_video", "prompt_set", "prompt_index", "knn_k", "similarity")
 
-# Retrieval settings of the most recently built ViPPolicy in this process. `lerobot-eval --policy.path=...
-# --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the saved
-# preprocessor, whose step config was frozen at training time; the step reads these so the CLI wins.
-_ACTIVE_POLICY_SETTINGS: dict[str, Any] = {}
+# Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
+# --policy.path=... --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the
+# saved preprocessor, whose step config was frozen at training time and which LeRobot builds without the
+# policy's config. A step loaded from a checkpoint copies these once, when it is built (right after its
+# policy in every LeRobot loading path), and keeps its copy: loading another checkpoint later in the same
+# process changes neither the first step's settings nor its translations.
+_LAST_LOADED_POLICY_SETTINGS: dict[str, Any] = {}
 
 
 def publish_policy_retrieval_settings(config: ViPConfig) -> None:
-    """Called by ViPPolicy.__init__ for a loaded checkpoint: make its prompt/encoder settings visible to
-    retrieval steps built afterwards in this process (the last loaded policy wins)."""
-    _ACTIVE_POLICY_SETTINGS.clear()
-    _ACTIVE_POLICY_SETTINGS.update({name: getattr(config, name) for name in RETRIEVAL_SETTINGS})
+    """Called by ViPPolicy.__init__ for a loaded checkpoint: hand its prompt/encoder settings to the next
+    retrieval step built in this process (its saved preprocessor)."""
+    _LAST_LOADED_POLICY_SETTINGS.clear()
+    _LAST_LOADED_POLICY_SETTINGS.update({name: getattr(config, name) for name in RETRIEVAL_SETTINGS})
 
 
 @ProcessorStepRegistry.register(name="vip_prompt_retrieval")
@@ -70,8 +74,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
         similarity: "cosine" or "dot".
         encoder_path: directory or Hub id of f_theta; loaded on first use.
         prompt_video / prompt_set / prompt_index: where x^h comes from (see lerobot_vip.prompts).
-        use_policy_settings: prefer the retrieval settings of the ViPPolicy built in this process (so
-            CLI overrides of a loaded checkpoint reach the saved step).
+        use_policy_settings: when built, copy the retrieval settings of the ViPPolicy checkpoint loaded last
+            in this process (so CLI overrides of a loaded checkpoint reach its saved step); the copy is the
+            step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
+            take their settings from the config they are given instead.
         library: D^e, built from the training dataset; saved as the step's state.
     """
 
@@ -89,6 +95,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self._encoder = None
         self._encoder_loaded_from: str | None = None
         self._cache: dict[tuple, torch.Tensor] = {}
+        self._policy_settings = dict(_LAST_LOADED_POLICY_SETTINGS) if self.use_policy_settings else {}
         KnnK.parse(self.knn_k)
         if self.library is not None:
             self._check_library_dim(self.library)
@@ -96,15 +103,16 @@ class ViPPromptRetrievalStep(ProcessorStep):
     # --- settings -------------------------------------------------------------------------------------
     def settings(self) -> dict[str, Any]:
         own = {name: getattr(self, name) for name in RETRIEVAL_SETTINGS}
-        if self.use_policy_settings and _ACTIVE_POLICY_SETTINGS:
-            own.update({k: v for k, v in _ACTIVE_POLICY_SETTINGS.items() if v is not None})
+        own.update({k: v for k, v in self._policy_settings.items() if v is not None})
         return own
 
     # --- ProcessorStep API ----------------------------------------------------------------------------
     def __call__(self, transition: EnvTransition) -> EnvTransition:
         observation = transition.get(TransitionKey.OBSERVATION)
-        if observation is None or OBS_VIDEO_EMBEDDING in observation:
+        if observation is None:
             return transition
+        if OBS_VIDEO_EMBEDDING in observation:
+            return _batched_embedding(transition, observation)
         batch_size = _batch_size(observation)
         complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
         tasks = complementary.get("task")
@@ -229,6 +237,23 @@ class ViPPromptRetrievalStep(ProcessorStep):
             )
 
 
+def _batched_embedding(transition: EnvTransition, observation: dict[str, Any]) -> EnvTransition:
+    """An observation that carries its own e^r (oracle or robot-video prompts): pass it through, batched
+    like the rest. LeRobot's batch step adds the batch axis to states and images only, so a single
+    sample's (D,) embedding arrives unbatched; it becomes (1, D) when the state is batched."""
+    embedding = observation[OBS_VIDEO_EMBEDDING]
+    if not isinstance(embedding, torch.Tensor):
+        embedding = torch.as_tensor(embedding, dtype=torch.float32)
+    state = observation.get(OBS_STATE)
+    if embedding.ndim == 1 and (state is None or (isinstance(state, torch.Tensor) and state.ndim >= 2)):
+        embedding = embedding.unsqueeze(0)
+    if embedding is observation[OBS_VIDEO_EMBEDDING]:
+        return transition
+    new_transition = dict(transition)
+    new_transition[TransitionKey.OBSERVATION] = {**observation, OBS_VIDEO_EMBEDDING: embedding}
+    return new_transition
+
+
 def _batch_size(observation: dict[str, Any]) -> int:
     for value in observation.values():
         if isinstance(value, torch.Tensor) and value.ndim >= 1:
@@ -273,6 +298,7 @@ def make_vip_pre_post_processors(
         prompt_index=config.prompt_index,
         library=library,
     )
+    retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint
     s = make_default_policy_processor_steps(config, dataset_stats)
     return make_policy_processor_pipelines(
         input_steps=[s.rename_observations, s.add_batch_dim, retrieval, s.to_device, s.normalize],

@@ -183,3 +183,76 @@ def test_pipeline_built_from_dataset_saves_and_reloads_the_library(
     raw = step.embedding_for_task("move_down")
     expected = (raw - torch.as_tensor(stats["mean"]).float()) / (torch.as_tensor(stats["std"]).float() + 1e-8)
     torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][0], expected, atol=1e-4, rtol=1e-4)
+
+
+def _dataset_config(tiny_dataset, **kwargs) -> ViPConfig:
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    features = dataset_to_policy_features(tiny_dataset.meta.features)
+    config = ViPConfig(
+        device="cpu",
+        input_features={k: v for k, v in features.items() if k != "action"},
+        output_features={"action": features["action"]},
+        image_channels=(8, 8, 8, 8),
+        hidden_dim=32,
+        **{"knn_k": "2", **kwargs},
+    )
+    config.validate_features()
+    return config
+
+
+def test_a_single_sample_with_its_own_embedding_is_batched_and_acted_on(tiny_dataset, encoder_dir):
+    """Issue 9, defect 1: the oracle path with one unbatched sample used to crash select_action."""
+    from lerobot_vip.modeling_vip import ViPPolicy
+
+    config = _dataset_config(tiny_dataset, encoder_path=str(encoder_dir))
+    pre, post = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
+    policy = ViPPolicy(config)
+    oracle = pre.steps[2].library.embeddings[:2].mean(0).numpy()  # (D,) numpy, as a script would pass it
+    obs = {
+        "observation.state": torch.zeros(4),
+        "observation.environment_state": torch.zeros(3),
+        "observation.image": torch.zeros(3, 24, 24),
+        OBS_VIDEO_EMBEDDING: oracle,
+    }
+    batch = pre(obs)
+    assert batch[OBS_VIDEO_EMBEDDING].shape == (1, config.embedding_dim)
+    action = post(policy.select_action(batch))
+    assert action.shape == (1, 4) and torch.isfinite(action).all()
+
+
+def test_each_loaded_checkpoint_keeps_its_own_retrieval_settings(
+    tmp_path, tiny_dataset, encoder_dir, prompt_dir
+):
+    """Issue 9, defect 2: loading a second checkpoint must not change the first one's preprocessor."""
+    from lerobot_vip.modeling_vip import ViPPolicy
+
+    def save_checkpoint(name: str, knn_k: str) -> ViPConfig:
+        config = _dataset_config(tiny_dataset, encoder_path=str(encoder_dir), knn_k=knn_k)
+        pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
+        pre.save_pretrained(tmp_path / name)
+        return config
+
+    def load(name: str, config: ViPConfig, prompt: str) -> ViPPromptRetrievalStep:
+        config.pretrained_path = tmp_path / name
+        config.prompt_video = str(prompt_dir / prompt)  # a CLI override: --policy.prompt_video=...
+        ViPPolicy(config)  # publishes its settings, as make_policy does before the processors are loaded
+        loaded = PolicyProcessorPipeline.from_pretrained(
+            tmp_path / name, config_filename="policy_preprocessor.json"
+        )
+        return next(s for s in loaded.steps if isinstance(s, ViPPromptRetrievalStep))
+
+    first = load("a", save_checkpoint("a", "1"), "right.npy")
+    first_before = first.embedding_for_task(None).clone()
+    first._cache.clear()
+    second = load("b", save_checkpoint("b", "3"), "down.npy")
+    assert first.settings()["knn_k"] == "1" and first.settings()["prompt_video"].endswith("right.npy")
+    assert second.settings()["knn_k"] == "3" and second.settings()["prompt_video"].endswith("down.npy")
+    torch.testing.assert_close(first.embedding_for_task(None), first_before)
+    # processors built from a config take that config's settings, never a loaded checkpoint's
+    fresh, _ = make_vip_pre_post_processors(
+        _dataset_config(tiny_dataset, encoder_path=str(encoder_dir), knn_k="2"),
+        tiny_dataset.meta.stats,
+        dataset_meta=tiny_dataset.meta,
+    )
+    assert fresh.steps[2].settings()["knn_k"] == "2" and fresh.steps[2].settings()["prompt_video"] is None

@@ -92,6 +92,24 @@ def test_variants_look_different():
         assert np.abs(frames[variant] - frames[1]).mean() > 5.0, variant
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_object_is_in_full_view_at_the_start_pose(variant):
+    """The camera issue (8): no object hidden by the arm or cut by the frame, each large enough to see."""
+    from eval.camera_visibility import start_pose_visibility
+
+    view = start_pose_visibility(variant, (96, 96), seed=1)
+    for name, obj in view.items():
+        assert obj["visible"] >= 0.98, (variant, name, obj)
+        assert obj["border"] == 0, (variant, name, obj)
+        assert obj["pixels"] >= 100, (variant, name, obj)  # the mug: >= ~10 px across, DVD's size at 180x120
+
+
+def test_dvd_sized_observations_render():
+    env = TableTopEnv(variant=3, image_size=(120, 180))
+    assert env.reset(seed=0)[0]["pixels"].shape == (120, 180, 3)
+    env.close()
+
+
 def test_arm_tracks_the_target_after_reset(seed):
     env = _state_env()
     for s in range(seed, seed + 5):
@@ -236,6 +254,8 @@ def test_workspace_bounds_hold_the_target():
         ({"image_size": (8, 96)}, "image_size"),
         ({"image_size": (96.5, 96)}, "image_size"),
         ({"image_size": 96}, "image_size"),
+        ({"image_size": (96, 64)}, r"cameras serve 1 to 1.5"),
+        ({"image_size": (60, 180)}, r"cameras serve 1 to 1.5"),
         ({"obs_type": "rgbd"}, "obs_type"),
         ({"episode_length": 0}, "episode_length"),
     ],
@@ -338,6 +358,17 @@ def test_experts_succeed_in_95_percent_of_20_seeded_episodes(task, variant):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("variant", VARIANTS)
+def test_mean_play_behaviour_does_no_task_above_its_base_rate(variant):
+    """Issue 8: the per-step mean action of random play, replayed open loop, is not a task by itself."""
+    from eval.bench_tabletop import mean_play_behaviour
+
+    check = mean_play_behaviour(variant, n_play=200, n_replay=20)
+    for task in TASKS:
+        assert check["mean_replay"][task] <= max(check["base_rate"][task], 0.05), (task, check)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", VARIANTS)
 def test_random_play_reaches_the_papers_tasks(variant):
     env = _state_env(variant=variant)
     successes = [rollout(env, RandomKeypointPlay(), seed=s)["success"] for s in range(300)]
@@ -352,21 +383,22 @@ def test_config_constants_match_the_env():
     assert configuration_tabletop._VARIANTS == tuple(VARIANTS)
     assert configuration_tabletop._OBS_TYPES == tabletop_env.OBS_TYPES
     assert configuration_tabletop._IMAGE_SIZE_RANGE == tabletop_env.IMAGE_SIZE_RANGE
+    assert configuration_tabletop._IMAGE_ASPECT_RANGE == tabletop_env.IMAGE_ASPECT_RANGE
 
 
 def test_lerobot_env_config_builds_vector_envs():
     from lerobot.envs.factory import make_env, make_env_config
     from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 
-    cfg = make_env_config("vip_tabletop", task="turn_faucet_right", variant=3, observation_height=48)
+    cfg = make_env_config("vip_tabletop", task="turn_faucet_right", variant=3, observation_height=64)
     assert cfg.type == "vip_tabletop"
     policy_features = env_to_policy_features(cfg)
-    assert policy_features["observation.image"].shape == (3, 48, 96)
+    assert policy_features["observation.image"].shape == (3, 64, 96)
     assert policy_features["observation.state"].shape == (4,)
     vec = make_env(cfg, n_envs=2)["vip_tabletop"][0]
     obs, _ = vec.reset(seed=[0, 1])
     batch = preprocess_observation(obs)
-    assert batch["observation.image"].shape == (2, 3, 48, 96)
+    assert batch["observation.image"].shape == (2, 3, 64, 96)
     assert batch["observation.environment_state"].shape == (2, ENV_STATE_DIM)
     assert list(vec.call("task_description")) == [TASKS["turn_faucet_right"].description] * 2
     assert vec.call("_max_episode_steps") == (60, 60)
@@ -384,6 +416,8 @@ def test_lerobot_env_config_builds_vector_envs():
         ({"task": "fly"}, "env.task='fly'"),
         ({"variant": 0}, "env.variant=0"),
         ({"observation_width": 4}, "env.observation_width=4"),
+        ({"observation_height": 96, "observation_width": 192}, "cameras serve 1 to 1.5"),
+        ({"observation_height": 120, "observation_width": 96}, "cameras serve 1 to 1.5"),
         ({"obs_type": "depth"}, "env.obs_type='depth'"),
     ],
 )

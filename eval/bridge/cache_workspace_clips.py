@@ -3,7 +3,8 @@
     python -m eval.bridge.cache_workspace_clips prompts_workspace 10 700000 --paper-tasks --variant 1
     python -m eval.bridge.cache_workspace_clips train_workspace 40 800000      # e6's training clips
 
-Writes outputs/human_cache/<split>_n<per_task>_s<seed0>.npz (frames, labels, names, tasks); task j,
+Writes outputs/human_cache/<split>[_v<variant>]_n<per_task>_s<seed0>_scene<SCENE_VERSION>.npz (frames, labels,
+names, tasks; the scene version tells the cameras apart, ``scene.SCENE_VERSION``); task j,
 clip i uses seed ``seed0 + 1000 j + i``. Label ids index the generator's class list.
 """
 
@@ -17,6 +18,7 @@ import numpy as np
 from dataset_builders.human_videos.classes import CLASS_SPECS
 from dataset_builders.human_videos.splits import Job
 from dataset_builders.human_videos.workspace import generate_workspace_clip
+from lerobot_vip.envs.tabletop import scene as tt
 from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 
 PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
@@ -60,7 +62,8 @@ def main() -> None:
             names.append(name)
             tasks.append(task)
         print(task, len(frames), f"{time.time() - start:.0f} s", flush=True)
-    out = f"outputs/human_cache/{args.split}_n{args.per_task}_s{args.seed0}.npz"
+    variant = "" if args.variant is None else f"_v{args.variant}"
+    out = f"outputs/human_cache/{args.split}{variant}_n{args.per_task}_s{args.seed0}_scene{tt.SCENE_VERSION}.npz"
     np.savez(
         out, frames=np.stack(frames), labels=np.array(labels), names=np.array(names), tasks=np.array(tasks)
     )

@@ -26,6 +26,7 @@ from lerobot_vip.envs.tabletop.tasks import ENV_STATE_DIM, TASKS
 _VARIANTS = (1, 2, 3, 4)
 _OBS_TYPES = ("pixels_agent_pos", "state")
 _IMAGE_SIZE_RANGE = (16, 512)
+_IMAGE_ASPECT_RANGE = (1.0, 1.5)  # width / height the cameras serve
 
 
 @EnvConfig.register_subclass("vip_tabletop")
@@ -90,6 +91,14 @@ class TableTopEnvConfig(EnvConfig):
             value = getattr(self, name)
             if not isinstance(value, int) or not lo <= value <= hi:
                 raise ValueError(f"env.{name}={value!r}: use an integer in [{lo}, {hi}] (default 96).")
+        a_lo, a_hi = _IMAGE_ASPECT_RANGE
+        aspect = self.observation_width / self.observation_height
+        if not a_lo <= aspect <= a_hi:
+            raise ValueError(
+                f"env.observation_width / env.observation_height = {aspect:.2f}: the TableTop cameras serve "
+                f"{a_lo:g} to {a_hi:g} (square frames every object; up to DVD's 180x120). "
+                "Use e.g. 96x96 or width 180, height 120."
+            )
         if self.episode_length < 1:
             raise ValueError(f"env.episode_length={self.episode_length!r}: use a positive number of steps.")
         if self.obs_type == "pixels_agent_pos":

@@ -7,7 +7,10 @@ scene on current MuJoCo with the ViperX 300s arm of gym-aloha (meshes and kinema
 installed ``gym_aloha`` package at build time, never copied):
 
 - variant 1: the original scene; 2: other colours; 3: other camera viewpoint; 4: other object
-  arrangement (drawer and faucet swap sides, the mug and the machine move right).
+  arrangement (drawer and faucet swap sides, the mug and the machine move right). As in DVD, each
+  variant's camera is an oblique view from beside the robot (variant 1 from behind and to its right,
+  31 degrees down; 2 and 4 share a second view from the right, 42 degrees down; 3 looks from the left),
+  and all four frame every object at the start pose (``eval/camera_visibility.py``).
 - world frame: x to the right of the camera, y away from the camera (towards the coffee machine),
   z up; the table top is the plane z = 0 and the robot base stands at the origin facing +y.
 - the arm is driven in end-effector space by a mocap body ``MOCAP_BODY`` welded to the gripper
@@ -134,28 +137,37 @@ _COLORS_2 = {
     "faucet": (0.80, 0.60, 0.25, 1),
     "lever": (0.85, 0.20, 0.60, 1),
 }
-# High above the robot's base, looking down the workspace: the arm enters from the image's bottom edge
-# and, at its start pose, hides none of the objects.
-_CAMERA_1 = dict(camera_pos=(0.0, 0.0, 0.85), camera_target=(0.0, 0.31, 0.0), camera_fovy=45.0)
-_LAYOUT_1 = dict(mug_xy=(0.0, 0.29), machine_xy=(0.0, 0.47), drawer_xy=(0.22, 0.33), faucet_xy=(-0.22, 0.38))
+# Cameras after DVD's (DESIGN.md, "The TableTop protocol"): oblique views from behind and beside the
+# robot, as a person films their own hands, about 35-45 degrees down (DVD's cam0: 30 degrees from the
+# robot's base; its env2-env4 cameras: other oblique views). DVD's cam0 sits straight behind its arm;
+# here the ViperX's upper arm would hide the mug and the machine from there, so every camera stands to
+# one side of the arm. Each pose was chosen by measuring, with segmentation renders of the start pose,
+# that no task object is hidden by the arm (visible pixels with the arm / without it >= 0.98, variants
+# 1 and 4, seed 0) and that the objects fill as much of the frame as the fov allows
+# (``eval/bench_tabletop.py`` reports both). At 96x96 the mug covers 126-234 px (12-16 px across; DVD's 180x120: ~10 px).
+SCENE_VERSION = 2  # 1: the top-down cameras of issue 3 (before issue 8); 2: DVD-style oblique cameras
+# (position, look-at point, vertical fov in degrees); the look-at points sit 5 cm above the table among
+# the objects.
+_CAMERA_1 = dict(camera_pos=(0.5, -0.1, 0.45), camera_target=(0.04, 0.38, 0.05), camera_fovy=46.0)  # 31 deg down
+_CAMERA_2 = dict(camera_pos=(0.55, 0.1, 0.6), camera_target=(0.0, 0.38, 0.05), camera_fovy=46.0)  # 42 deg down
+_CAMERA_3 = dict(camera_pos=(-0.45, 0.0, 0.5), camera_target=(0.0, 0.38, 0.05), camera_fovy=40.0)  # other side, 38 deg
+# The mug stands in front of the coffee machine, 6 cm beyond the centre of the play keypoint box
+# (behaviours.KEYPOINT_LOW/HIGH): the per-step mean of random play ends there, so with the mug at the
+# box's centre (issue 3's layout) the average play behaviour pushed it forward by itself (issue 8).
+_LAYOUT_1 = dict(mug_xy=(0.0, 0.35), machine_xy=(0.0, 0.50), drawer_xy=(0.22, 0.33), faucet_xy=(-0.22, 0.38))
 
+# As in DVD: env2 (other colours) and env4 (other arrangement) share a second oblique camera, env3
+# (other camera viewpoint) looks from the other side of the robot.
 VARIANTS: dict[int, VariantSpec] = {
     1: VariantSpec(name="original", colors=_COLORS_1, **_CAMERA_1, **_LAYOUT_1),
-    2: VariantSpec(name="other colours", colors=_COLORS_2, **_CAMERA_1, **_LAYOUT_1),
-    3: VariantSpec(
-        name="other camera viewpoint",
-        colors=_COLORS_1,
-        camera_pos=(0.45, 0.02, 0.66),
-        camera_target=(-0.06, 0.34, 0.0),
-        camera_fovy=52.0,
-        **_LAYOUT_1,
-    ),
+    2: VariantSpec(name="other colours", colors=_COLORS_2, **_CAMERA_2, **_LAYOUT_1),
+    3: VariantSpec(name="other camera viewpoint", colors=_COLORS_1, **_CAMERA_3, **_LAYOUT_1),
     4: VariantSpec(
         name="other object arrangement",
         colors=_COLORS_1,
-        **_CAMERA_1,
-        mug_xy=(0.06, 0.27),
-        machine_xy=(0.06, 0.45),
+        **_CAMERA_2,
+        mug_xy=(0.06, 0.33),
+        machine_xy=(0.06, 0.48),
         drawer_xy=(-0.22, 0.35),
         faucet_xy=(0.24, 0.36),
     ),

@@ -32,18 +32,24 @@ from lerobot_vip.envs.tabletop import scene
 from lerobot_vip.envs.tabletop.tasks import ENV_STATE_DIM, TASKS, check_task
 
 ACTION_SCALE = 1.0 / 20.0  # DVD: metres of end-effector motion per step at |a| = 1
-WORKSPACE_LOW = np.array([-0.30, 0.10, 0.02])
-WORKSPACE_HIGH = np.array([0.30, 0.46, 0.18])
+WORKSPACE_LOW = np.array([-0.30, 0.03, 0.02])
+WORKSPACE_HIGH = np.array([0.30, 0.46, 0.22])
 # The mocap target never runs further than this ahead of the hand: a blocked hand would otherwise
 # wind the weld up until it throws objects about.
 MAX_TARGET_LAG = 0.06
-HOME_EE_POS = np.array([0.0, 0.12, 0.17])  # behind and above the mug: the hand hides no object at the start
+# The start pose: tucked in, 6 cm in front of the robot's base and 20 cm up, so that from every variant's
+# camera the arm hides no object (measured with segmentation renders, scene.py); issue 3's pose
+# (0, 0.12, 0.17) hid the faucet from an oblique camera.
+HOME_EE_POS = np.array([0.0, 0.06, 0.20])
 # Arm joints (waist, shoulder, elbow, wrist angle, wrist rotate) with the end effector at HOME_EE_POS,
-# gripper down: found by letting the weld settle from a rough guess (contacts off).
-HOME_ARM_QPOS = np.array([0.0, -0.8236, 0.7731, 1.6213, 1.5708])
+# gripper down: found by letting the weld settle from issue 3's pose (contacts off, 4000 physics steps).
+HOME_ARM_QPOS = np.array([0.0, -1.0319, 0.7355, 1.8672, 1.5708])
 FINGER_OPEN, FINGER_CLOSED = 0.057, 0.021  # left finger slide positions; the right one mirrors it
 SETTLE_STEPS = 120  # physics steps at reset for the arm to reach its randomised start pose
 IMAGE_SIZE_RANGE = (16, 512)  # per side, pixels
+# Width / height. The cameras frame every object in a square image (MuJoCo's fovy is vertical); a wider
+# image shows more of the table around them, up to DVD's 180x120 (1.5). A taller one would cut them off.
+IMAGE_ASPECT_RANGE = (1.0, 1.5)
 OBS_TYPES = ("pixels_agent_pos", "state")
 
 # Reset randomisation (uniform half-widths): DVD resets to fixed poses; small jitters keep episodes
@@ -283,6 +289,7 @@ class TableTopEnv(gym.Env):
 
 def _check_image_size(image_size) -> tuple[int, int]:
     lo, hi = IMAGE_SIZE_RANGE
+    a_lo, a_hi = IMAGE_ASPECT_RANGE
     try:
         h, w = (int(v) for v in image_size)
         ok = all(float(v) == int(v) for v in image_size)
@@ -292,5 +299,11 @@ def _check_image_size(image_size) -> tuple[int, int]:
         raise ValueError(
             f"image_size must be (height, width) with integers in [{lo}, {hi}], got {image_size!r}; "
             "the default is (96, 96), DVD used (120, 180)."
+        )
+    if not a_lo <= w / h <= a_hi:
+        raise ValueError(
+            f"image_size (height, width) = {image_size!r} has aspect width/height {w / h:.2f}: the TableTop "
+            f"cameras serve {a_lo:g} to {a_hi:g} (square frames every object; wider shows more table, up to "
+            "DVD's 180x120). Use e.g. (96, 96) or (120, 180)."
         )
     return h, w

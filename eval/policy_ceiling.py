@@ -1,0 +1,339 @@
+"""The policy ceiling (issue 9): how well ViP acts when it is handed embeddings of episodes that do the task.
+
+    python -m eval.policy_ceiling --checkpoint outputs/demo/train/checkpoints/last/pretrained_model \
+        --dataset outputs/demo/play --variant 1 --episodes 20 --json outputs/policy_ceiling.json
+
+Success multiplies two factors: the translation precision of retrieval (``eval/translation_precision.py``)
+and what the policy does with the embedding it is handed. This measures the second, through LeRobot's own
+rollout (``lerobot.scripts.lerobot_eval.eval_policy``, the checkpoint's saved pre/post-processors), with
+the conditioning embedding e^r fixed per condition instead of retrieved from a prompt:
+
+- ``oracle_k``: the mean of k library embeddings of episodes that do the task (what retrieval hands the
+  policy at translation precision 1; k is the checkpoint's ``knn_k`` on its library);
+- ``oracle_1``: one such episode (the paper: "select a robot demonstration that solves the target task");
+- ``random``: the mean of k random library embeddings (the paper's ViP (Random) row);
+- ``library_mean``: the mean of the whole library (what retrieval at chance tends to);
+- ``sweep_p<p>``: the mean of k embeddings of which round(p k) do the task and the rest do not, for p in
+  ``--sweep``: success(p), the precision retrieval must reach.
+
+Which episodes do a task comes from the play dataset's ``meta/vip_episode_outcomes.json`` (evaluation-only
+labels, read here and nowhere in training). Each condition draws ``--draws`` conditioning vectors (rng
+``--draw-seed``), and the episodes are spread evenly over them; evaluation seeds are ``--seed`` +
+0..episodes-1 for every condition, so conditions differ only by the embedding. The robot side's
+separability (mean pairwise cosine, self-kNN precision per task) is printed with the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from lerobot.configs import PipelineFeatureType, PolicyFeature
+from lerobot.lerobot_types import EnvTransition, TransitionKey
+from lerobot.processor import ProcessorStep
+
+from eval.translation_precision import library_separability
+from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
+
+PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
+BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
+DEFAULT_SWEEP = (0.0, 0.25, 0.5, 0.75, 1.0)
+EVAL_SEED = 3_000_000
+
+
+class ConditionError(ValueError):
+    """A condition the library cannot serve (too few positives or negatives)."""
+
+
+@dataclass
+class FixedEmbeddingStep(ProcessorStep):
+    """Writes one fixed e^r (D,) into every observation of the batch, before ViP's retrieval step (which then
+    passes it through) and normalisation (which treats it like a training embedding)."""
+
+    embedding: torch.Tensor | None = None
+
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        observation = dict(transition[TransitionKey.OBSERVATION])
+        state = next(v for v in observation.values() if isinstance(v, torch.Tensor) and v.ndim >= 2)
+        observation[OBS_VIDEO_EMBEDDING] = self.embedding.to(state.device).expand(state.shape[0], -1).clone()
+        return {**transition, TransitionKey.OBSERVATION: observation}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+def condition_embeddings(
+    condition: str,
+    task: str,
+    embeddings: torch.Tensor,
+    positives: np.ndarray,
+    k: int,
+    draws: int,
+    rng: np.random.Generator,
+    library_name: str = "library",
+) -> list[torch.Tensor]:
+    """The conditioning vectors (each (D,)) of ``condition`` for ``task``.
+
+    Args:
+        embeddings: (N, D) the library D^e. positives: (N,) bool, the episodes that do ``task``.
+        k: neighbours averaged (the checkpoint's rule on N).
+    """
+    n = len(embeddings)
+    pos, neg = np.flatnonzero(positives), np.flatnonzero(~positives)
+
+    def need(count: int, have: np.ndarray, what: str) -> None:
+        if count > len(have):
+            raise ConditionError(
+                f"Condition '{condition}' for task '{task}' needs {count} {what} episodes of library "
+                f"'{library_name}', which has {len(pos)} positives and {len(neg)} negatives out of {n}. "
+                "Use a larger play library, a smaller k (--k) or drop this condition."
+            )
+
+    def mean_of(idx: np.ndarray) -> torch.Tensor:
+        return embeddings[torch.as_tensor(idx, dtype=torch.long)].mean(0)
+
+    if condition == "library_mean":
+        return [embeddings.mean(0)]
+    if condition == "random":
+        return [mean_of(rng.choice(n, size=k, replace=False)) for _ in range(draws)]
+    if condition == "oracle_1":
+        need(1, pos, "positive")
+        return [mean_of(rng.choice(pos, size=1)) for _ in range(draws)]
+    if condition == "oracle_k":
+        need(k, pos, "positive")
+        return [mean_of(rng.choice(pos, size=k, replace=False)) for _ in range(draws)]
+    if condition.startswith("sweep_p"):
+        p = float(condition.removeprefix("sweep_p"))
+        n_pos = int(round(p * k))
+        need(n_pos, pos, "positive")
+        need(k - n_pos, neg, "negative")
+        return [
+            mean_of(
+                np.concatenate(
+                    [
+                        rng.choice(pos, size=n_pos, replace=False),
+                        rng.choice(neg, size=k - n_pos, replace=False),
+                    ]
+                )
+            )
+            for _ in range(draws)
+        ]
+    raise ValueError(f"Unknown condition {condition!r}: use {BASE_CONDITIONS} or sweep_p<fraction>.")
+
+
+def library_outcomes(dataset: Path, episode_index: torch.Tensor) -> dict[str, np.ndarray]:
+    """task -> (N,) bool aligned with the library's rows, from the play dataset's outcomes file."""
+    from dataset_builders.build_play_dataset import load_episode_outcomes
+
+    outcomes = load_episode_outcomes(dataset)
+    by_episode = {int(o["episode_index"]): o["success"] for o in outcomes["episodes"]}
+    library_episodes = [int(e) for e in episode_index]
+    if sorted(library_episodes) != sorted(by_episode):
+        raise ValueError(
+            f"The checkpoint's embedding library holds {len(library_episodes)} episodes "
+            f"({min(library_episodes)}..{max(library_episodes)}), but the dataset '{dataset}' labels "
+            f"{len(by_episode)} ({min(by_episode)}..{max(by_episode)}): pass the play dataset the checkpoint "
+            "was trained on (--dataset)."
+        )
+    tasks = next(iter(by_episode.values())).keys()
+    return {t: np.array([bool(by_episode[e][t]) for e in library_episodes]) for t in tasks}
+
+
+def evaluate_checkpoint(
+    checkpoint: Path,
+    dataset: Path,
+    variant: int,
+    tasks: tuple[str, ...],
+    conditions: list[str],
+    episodes: int,
+    draws: int,
+    seed: int = EVAL_SEED,
+    draw_seed: int = 0,
+    k: int | None = None,
+    n_envs: int = 1,
+) -> dict[str, Any]:
+    """Success per task and condition for one checkpoint (see the module docstring)."""
+    from lerobot.configs import PreTrainedConfig
+    from lerobot.envs.factory import make_env, make_env_config, make_env_pre_post_processors
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+    from lerobot.scripts.lerobot_eval import eval_policy
+
+    from lerobot_vip.embedding_library import KnnK
+    from lerobot_vip.processor_vip import ViPPromptRetrievalStep
+
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    config.pretrained_path = checkpoint
+    config.device = "cpu"
+    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
+    pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    retrieval_index = next(i for i, s in enumerate(pre.steps) if isinstance(s, ViPPromptRetrievalStep))
+    library = pre.steps[retrieval_index].library
+    fixed = FixedEmbeddingStep()
+    pre.steps.insert(retrieval_index, fixed)
+    successes = library_outcomes(dataset, library.episode_index)
+    k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
+    rng = np.random.default_rng(draw_seed)
+
+    cells = []
+    for task in tasks:
+        env_cfg = make_env_config(
+            "vip_tabletop",
+            task=task,
+            variant=variant,
+            observation_height=config.input_features["observation.image"].shape[1]
+            if "observation.image" in config.input_features
+            else 96,
+            observation_width=config.input_features["observation.image"].shape[2]
+            if "observation.image" in config.input_features
+            else 96,
+        )
+        env = make_env(env_cfg, n_envs=n_envs)["vip_tabletop"][0]
+        env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=config)
+        for condition in conditions:
+            vectors = condition_embeddings(
+                condition, task, library.embeddings, successes[task], k, draws, rng, library_name=str(dataset)
+            )
+            per_draw = np.array_split(np.arange(episodes), len(vectors))
+            results = []
+            start = time.time()
+            for vector, episode_ids in zip(vectors, per_draw, strict=True):
+                if len(episode_ids) == 0:
+                    continue
+                fixed.embedding = vector
+                info = eval_policy(
+                    env, policy, env_pre, env_post, pre, post, n_episodes=len(episode_ids),
+                    start_seed=seed + int(episode_ids[0]),
+                )  # fmt: skip
+                results += [bool(e["success"]) for e in info["per_episode"]]
+            cells.append(
+                {
+                    "variant": variant,
+                    "task": task,
+                    "condition": condition,
+                    "design": "paper",
+                    "success": float(np.mean(results)),
+                    "episodes": len(results),
+                    "eval_seeds": f"{seed}..{seed + episodes - 1}",
+                    "draws": len(vectors),
+                    "k": k,
+                    "library_size": len(library),
+                    "library_positives": int(successes[task].sum()),
+                    "library_base_rate": float(successes[task].mean()),
+                    "seconds": time.time() - start,
+                }
+            )
+            print(
+                f"  env{variant} {task:<18} {condition:<13} {100 * cells[-1]['success']:5.1f}% "
+                f"({len(results)} episodes, {len(vectors)} draws, {cells[-1]['seconds']:.0f} s)",
+                flush=True,
+            )
+        env.close()
+    return {
+        "checkpoint": str(checkpoint),
+        "dataset": str(dataset),
+        "cells": cells,
+        "separability": library_separability(
+            library.embeddings.numpy(), successes, k=min(10, len(library) - 1), tasks=tasks
+        ),
+    }
+
+
+def aggregate(runs: list[dict]) -> list[dict]:
+    """Cells of several checkpoints (training seeds) -> mean and spread per (variant, task, condition)."""
+    groups: dict[tuple, list[dict]] = {}
+    for run in runs:
+        for c in run["cells"]:
+            groups.setdefault((c["variant"], c["task"], c["condition"], c["design"]), []).append(c)
+    out = []
+    for (variant, task, condition, design), cells in groups.items():
+        values = [c["success"] for c in cells]
+        out.append(
+            {
+                "variant": variant,
+                "task": task,
+                "condition": condition,
+                "design": design,
+                "success": float(np.mean(values)),
+                "success_std_over_checkpoints": float(np.std(values)),
+                "success_per_checkpoint": values,
+                "episodes": int(sum(c["episodes"] for c in cells)),
+                "checkpoints": len(cells),
+                "seeds": cells[0]["eval_seeds"],
+                "base_rate": cells[0]["library_base_rate"],
+                "k": cells[0]["k"],
+            }
+        )
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one per training seed")
+    p.add_argument("--dataset", type=Path, nargs="+", required=True, help="each checkpoint's play dataset")
+    p.add_argument("--variant", type=int, default=1)
+    p.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
+    p.add_argument("--conditions", nargs="+", default=list(BASE_CONDITIONS))
+    p.add_argument("--sweep", type=float, nargs="*", default=list(DEFAULT_SWEEP), help="precisions p")
+    p.add_argument("--episodes", type=int, default=20, help="per cell and checkpoint")
+    p.add_argument("--draws", type=int, default=4, help="conditioning vectors per condition")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation seed")
+    p.add_argument("--k", type=int, default=None, help="override the checkpoint's knn_k")
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    if len(args.dataset) not in (1, len(args.checkpoint)):
+        sys.exit("--dataset: give one dataset, or one per checkpoint")
+    datasets = args.dataset * len(args.checkpoint) if len(args.dataset) == 1 else args.dataset
+    conditions = args.conditions + [f"sweep_p{p:g}" for p in args.sweep]
+    runs = []
+    for ckpt, ds in zip(args.checkpoint, datasets, strict=True):
+        print(f"{ckpt} (variant {args.variant}, {args.episodes} episodes per cell)", flush=True)
+        runs.append(
+            evaluate_checkpoint(ckpt, ds, args.variant, tuple(args.tasks), conditions, args.episodes, args.draws,
+                                seed=args.seed, k=args.k)
+        )  # fmt: skip
+        sep = runs[-1]["separability"]
+        print(
+            f"  library: mean pairwise cosine {sep['mean_pairwise_cosine']:.3f}; self-kNN precision (k={sep['k']}) "
+            + ", ".join(f"{t} {sep[t]['precision']:.2f} (base {sep[t]['base_rate']:.2f})" for t in args.tasks)
+        )
+    cells = aggregate(runs)
+    print("\nvariant | task | condition | success (spread over checkpoints) | episodes | library base rate")
+    for c in cells:
+        print(
+            f"{c['variant']} | {c['task']} | {c['condition']} | {100 * c['success']:.1f}% "
+            f"(+-{100 * c['success_std_over_checkpoints']:.1f}) | {c['episodes']} | {100 * c['base_rate']:.1f}%"
+        )
+    if args.json:
+        import lerobot
+
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(
+            json.dumps(
+                {
+                    "command": "python -m eval.policy_ceiling "
+                    + " ".join(sys.argv[1:] if argv is None else argv),
+                    "versions": {
+                        "python": platform.python_version(),
+                        "torch": torch.__version__,
+                        "lerobot": getattr(lerobot, "__version__", "?"),
+                    },
+                    "cells": cells,
+                    "runs": runs,
+                },
+                indent=1,
+            )
+        )
+
+
+if __name__ == "__main__":
+    main()
