@@ -21,10 +21,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import sys
 import time
 from multiprocessing import get_context
 
+import mujoco
 import numpy as np
 
 from eval.camera_visibility import camera_report
@@ -143,6 +145,8 @@ def main() -> None:
     results: dict = {
         "command": "python -m eval.bench_tabletop " + " ".join(sys.argv[1:]),
         "scene_version": SCENE_VERSION,
+        "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__},
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "load_average_at_start": os.getloadavg(),
         "image_size": size,
     }

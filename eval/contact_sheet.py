@@ -1,6 +1,7 @@
 """Contact sheet of the generated human videos beside the robot scene (issue 4, "Done when").
 
     python -m eval.contact_sheet [--out docs/images/human_contact_sheet.png] [--dataset DIR --split train]
+    python -m eval.contact_sheet --workspace --out docs/images/human_workspace_contact_sheet.png
 
 One row per class: the first, middle and last frame of a clip (generated on the fly from seed ``--seed``,
 or the first clip of that class in a built dataset), next to a frame of the TableTop robot scene when
@@ -59,8 +60,40 @@ def robot_frame(size: int) -> np.ndarray | None:
         env.close()
 
 
-def contact_sheet(clips: dict[str, np.ndarray], robot: np.ndarray | None) -> Image.Image:
-    names = [n for n in CLASS_NAMES if n in clips]
+def workspace_clips(seed0: int, size: int, num_frames: int) -> dict[str, np.ndarray]:
+    """row label -> frames of one in-workspace prompt clip per paper task and TableTop variant, filmed by that
+    variant's camera (seeds ``seed0 + 1000 * task + variant``, the held-out hands of the prompt tier)."""
+    from dataset_builders.human_videos.splits import Job
+    from dataset_builders.human_videos.workspace import generate_workspace_clip
+    from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
+
+    rows = {}
+    for variant in (1, 2, 3, 4):
+        for j, task in enumerate(("close_drawer", "push_cup_forward", "turn_faucet_right")):
+            job = Job(
+                key=f"sheet-{task}-{variant}",
+                split="prompts_workspace",
+                class_name=ROBOT_TASK_CLASSES[task],
+                index=variant,
+                seed=seed0 + 1000 * j + variant,
+                robot_task=task,
+                tier="workspace",
+                extra={"tabletop_variant": variant},
+            )
+            rows[f"env{variant} {task} ({CLASS_SPECS[ROBOT_TASK_CLASSES[task]].ssv2_id})"] = (
+                generate_workspace_clip(job, num_frames, size).frames
+            )
+    return rows
+
+
+def class_rows(clips: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """class name -> frames  =>  "ssv2 id: class name" -> frames, in the class list's order."""
+    return {f"{CLASS_SPECS[n].ssv2_id}: {n}": clips[n] for n in CLASS_NAMES if n in clips}
+
+
+def contact_sheet(rows: dict[str, np.ndarray], robot: np.ndarray | None) -> Image.Image:
+    """One row per label: its clip's first, middle and last frame; the robot's first frame beside them."""
+    clips, names = rows, list(rows)
     h, w = next(iter(clips.values())).shape[1:3]
     robot_w = 2 * w + GAP if robot is not None else 0
     width = LABEL_WIDTH + 3 * (w + GAP) + (robot_w + 3 * GAP if robot is not None else 0)
@@ -72,7 +105,7 @@ def contact_sheet(clips: dict[str, np.ndarray], robot: np.ndarray | None) -> Ima
     for i, name in enumerate(names):
         frames = clips[name]
         y = 20 + i * (h + GAP)
-        draw.text((4, y + h // 2 - 6), f"{CLASS_SPECS[name].ssv2_id}: {name}"[:58], fill=(0, 0, 0))
+        draw.text((4, y + h // 2 - 6), name[:58], fill=(0, 0, 0))
         for j, t in enumerate((0, len(frames) // 2, len(frames) - 1)):
             sheet.paste(Image.fromarray(frames[t]), (LABEL_WIDTH + j * (w + GAP), y))
     if robot is not None:
@@ -90,9 +123,17 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--size", type=int, default=96)
     p.add_argument("--num-frames", type=int, default=16)
+    p.add_argument(
+        "--workspace",
+        action="store_true",
+        help="the in-workspace tier instead: one generated clip per paper task and TableTop variant, by its camera",
+    )
     args = p.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
-    clips = class_clips(args.dataset, args.split, args.seed, args.size, args.num_frames)
+    if args.workspace:
+        clips = workspace_clips(700_000 + args.seed, args.size, args.num_frames)
+    else:
+        clips = class_rows(class_clips(args.dataset, args.split, args.seed, args.size, args.num_frames))
     sheet = contact_sheet(clips, robot_frame(args.size))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(args.out)
