@@ -145,7 +145,11 @@ def main() -> None:
     results: dict = {
         "command": "python -m eval.bench_tabletop " + " ".join(sys.argv[1:]),
         "scene_version": SCENE_VERSION,
-        "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__},
+        "versions": {
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+            "numpy": np.__version__,
+        },
         "machine": f"{platform.machine()}, {os.cpu_count()} cores",
         "load_average_at_start": os.getloadavg(),
         "image_size": size,

@@ -148,9 +148,15 @@ _COLORS_2 = {
 SCENE_VERSION = 2  # 1: the top-down cameras of issue 3 (before issue 8); 2: DVD-style oblique cameras
 # (position, look-at point, vertical fov in degrees); the look-at points sit 5 cm above the table among
 # the objects.
-_CAMERA_1 = dict(camera_pos=(0.5, -0.1, 0.45), camera_target=(0.04, 0.38, 0.05), camera_fovy=46.0)  # 31 deg down
-_CAMERA_2 = dict(camera_pos=(0.55, 0.1, 0.6), camera_target=(0.0, 0.38, 0.05), camera_fovy=46.0)  # 42 deg down
-_CAMERA_3 = dict(camera_pos=(-0.45, 0.0, 0.5), camera_target=(0.0, 0.38, 0.05), camera_fovy=40.0)  # other side, 38 deg
+_CAMERA_1 = dict(
+    camera_pos=(0.5, -0.1, 0.45), camera_target=(0.04, 0.38, 0.05), camera_fovy=46.0
+)  # 31 deg down
+_CAMERA_2 = dict(
+    camera_pos=(0.55, 0.1, 0.6), camera_target=(0.0, 0.38, 0.05), camera_fovy=46.0
+)  # 42 deg down
+_CAMERA_3 = dict(
+    camera_pos=(-0.45, 0.0, 0.5), camera_target=(0.0, 0.38, 0.05), camera_fovy=40.0
+)  # other side, 38 deg
 # The mug stands in front of the coffee machine, 6 cm beyond the centre of the play keypoint box
 # (behaviours.KEYPOINT_LOW/HIGH): the per-step mean of random play ends there, so with the mug at the
 # box's centre (issue 3's layout) the average play behaviour pushed it forward by itself (issue 8).
