@@ -95,6 +95,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=0,
         help="add a train_workspace split (hand in the TableTop scene) for an encoder that may see it",
     )
+    p.add_argument(
+        "--workspace-variant",
+        type=int,
+        default=None,
+        choices=[1, 2, 3, 4],
+        help="film every in-workspace prompt in this TableTop variant (scene and camera); default: cycle 1-4",
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--resume", action="store_true", help="continue a killed build in --out")
     p.add_argument("--keep-staging", action="store_true", help="keep the per-clip files after finalising")
@@ -117,6 +124,7 @@ def config_from_args(args: argparse.Namespace) -> BuildConfig:
         classes=tuple(args.classes) if args.classes else CLASS_NAMES,
         workspace_prompts=not args.no_workspace_prompts,
         workspace_train_clips_per_class=args.workspace_train_clips_per_class,
+        workspace_variant=args.workspace_variant,
     )
 
 

@@ -87,7 +87,8 @@ def stage_encoder(out: Path) -> Path:
     return path
 
 
-def stage_human_videos(out: Path, clips_per_class: int, prompts_per_task: int) -> Path:
+def stage_human_videos(out: Path, clips_per_class: int, prompts_per_task: int, variant: int) -> Path:
+    """The human dataset; its in-workspace prompts are filmed in the evaluated ``variant`` (scene and camera)."""
     path = out / "human"
     if (path / "dataset_info.json").exists() or (path / "human_videos.json").exists():
         print(f"reusing {path}")
@@ -103,6 +104,8 @@ def stage_human_videos(out: Path, clips_per_class: int, prompts_per_task: int) -
             str(clips_per_class),
             "--prompts-per-task",
             str(prompts_per_task),
+            "--workspace-variant",
+            str(variant),
             "--workers",
             "2",
         ]
@@ -378,7 +381,7 @@ def main() -> None:
 
     if args.prompts == "human":
         log(f"1/7 human videos ({args.human_clips_per_class} train clips per class)")
-        human = stage_human_videos(out, args.human_clips_per_class, max(3, n))
+        human = stage_human_videos(out, args.human_clips_per_class, max(3, n), args.variant)
         log("2/7 encoder f_theta, trained on human videos only")
         encoder = stage_trained_encoder(out, human, args.encoder_epochs)
     else:

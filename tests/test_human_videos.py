@@ -140,6 +140,23 @@ def test_job_plan_has_prompts_for_every_robot_task():
     assert plan_jobs(BuildConfig(clips_per_class=2)) == plan_jobs(BuildConfig(clips_per_class=2))
 
 
+def test_workspace_prompts_can_be_filmed_in_one_variant():
+    """The demo films its in-workspace prompts in the variant it evaluates (its scene and camera)."""
+    from dataset_builders.human_videos.workspace import job_variant
+
+    jobs = plan_jobs(BuildConfig(clips_per_class=1, prompts_per_task=4, workspace_variant=3))
+    workspace = [j for j in jobs if j.split == "prompts_workspace"]
+    assert workspace and {job_variant(j) for j in workspace} == {3}
+    cycled = [
+        j
+        for j in plan_jobs(BuildConfig(clips_per_class=1, prompts_per_task=4))
+        if j.split == "prompts_workspace"
+    ]
+    assert {job_variant(j) for j in cycled} == {1, 2, 3, 4}
+    with pytest.raises(ValueError, match="workspace_variant=5"):
+        BuildConfig(workspace_variant=5)
+
+
 # ---------------------------------------------------------------- builder and reader
 
 

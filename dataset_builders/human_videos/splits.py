@@ -32,6 +32,8 @@ class BuildConfig:
     classes: tuple[str, ...] = CLASS_NAMES
     workspace_prompts: bool = True
     workspace_train_clips_per_class: int = 0  # > 0 adds a "train_workspace" split (off by default)
+    # TableTop variant (1-4) whose scene and camera film every prompts_workspace clip; None: cycle 1-4
+    workspace_variant: int | None = None
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.classes if c not in CLASS_SPECS]
@@ -39,6 +41,10 @@ class BuildConfig:
             raise ValueError(f"classes: unknown {unknown}; known: {list(CLASS_NAMES)}")
         if self.prompts_per_task < 0 or self.clips_per_class < 0 or self.val_clips_per_class < 0:
             raise ValueError("clip counts must be >= 0")
+        if self.workspace_variant is not None and self.workspace_variant not in (1, 2, 3, 4):
+            raise ValueError(
+                f"workspace_variant={self.workspace_variant!r}: use a TableTop variant 1-4 or None"
+            )
         if self.num_frames < 2 or not 16 <= self.size <= 256:
             raise ValueError(f"num_frames={self.num_frames} (>= 2) / size={self.size} (16..256)")
 
@@ -75,11 +81,12 @@ def plan_jobs(config: BuildConfig) -> list[Job]:
     """Every clip of a build, in the order the dataset stores them."""
     jobs: list[Job] = []
 
-    def add(split: str, name: str, n: int, task: str | None = None, tier: str = "wild") -> None:
+    def add(split: str, name: str, n: int, task: str | None = None, tier: str = "wild", extra=None) -> None:
         sid = CLASS_SPECS[name].ssv2_id
         for i in range(n):
             key = f"{split}/{sid:03d}_{task or 'any'}_{i:06d}"
-            jobs.append(Job(key, split, name, i, job_seed(config.seed, split, sid, task, i), task, tier))
+            seed = job_seed(config.seed, split, sid, task, i)
+            jobs.append(Job(key, split, name, i, seed, task, tier, dict(extra or {})))
 
     for name in config.classes:
         add("train", name, config.clips_per_class)
@@ -90,7 +97,9 @@ def plan_jobs(config: BuildConfig) -> list[Job]:
         add("prompts_wild", name, config.prompts_per_task, task)
     if config.workspace_prompts:
         for task, name in tasks:
-            add("prompts_workspace", name, config.prompts_per_task, task, tier="workspace")
+            variant = config.workspace_variant
+            extra = None if variant is None else {"tabletop_variant": variant}
+            add("prompts_workspace", name, config.prompts_per_task, task, tier="workspace", extra=extra)
     if config.workspace_train_clips_per_class:
         for task, name in tasks:
             add("train_workspace", name, config.workspace_train_clips_per_class, task, tier="workspace")
