@@ -213,6 +213,64 @@ def merge() -> dict:
     return out
 
 
+def markdown_tables(out: dict) -> str:
+    """The log's tables: per setting and similarity, precision (lift) per variant x task x tier, old vs new."""
+    cells = {
+        (c["camera"], c["setting"], c["similarity"], c["variant"], c["task"], c["tier"]): c
+        for c in out["cells"]
+    }
+    lines = []
+    for setting in ("paper", "workspace_clips"):
+        for sim in ("vip", "dvd"):
+            if not any(k[1] == setting and k[2] == sim for k in cells):
+                continue
+            lines += [
+                f"\n{setting}, {sim}: precision at k = 1% (lift over base), mean of seeds (seed spread)\n",
+                "| variant | tier | camera | " + " | ".join(TASKS) + " |",
+                "|---|---|---|" + "---|" * len(TASKS),
+            ]
+            for v in VARIANTS:
+                for tier in ("wild", "workspace"):
+                    for camera in ("old", "new"):
+                        row = [cells.get((camera, setting, sim, v, t, tier)) for t in TASKS]
+                        if not all(row):
+                            continue
+                        lines.append(
+                            f"| {v} | {tier} | {camera} | "
+                            + " | ".join(
+                                f"{c['precision']:.2f} ({c['lift']:.1f}x, +-{c['precision_seed_std']:.2f})"
+                                for c in row
+                            )
+                            + " |"
+                        )
+    lines += [
+        "\nbase rates (1000 play episodes, seeds 0-999) and self-kNN precision (ViP embedding, k = 10, paper setting, mean of seeds)\n"
+    ]
+    lines += [
+        "| variant | camera | "
+        + " | ".join(f"{t} base / self-kNN" for t in TASKS)
+        + " | mean pairwise cosine |"
+    ]
+    lines += ["|---|---|" + "---|" * (len(TASKS) + 1)]
+    for v in VARIANTS:
+        for camera in ("old", "new"):
+            row = [cells.get((camera, "paper", "vip", v, t, "wild")) for t in TASKS]
+            runs = [
+                r[str(v)]
+                for name, r in out["self_knn"].items()
+                if name.startswith("e5_") and name.endswith(camera)
+            ]
+            if not all(row) or not runs:
+                continue
+            cos = np.mean([r["mean_pairwise_cosine"] for r in runs])
+            lines.append(
+                f"| {v} | {camera} | "
+                + " | ".join(f"{c['base_rate']:.3f} / {c['self_knn_precision_vip']:.2f}" for c in row)
+                + f" | {cos:.3f} |"
+            )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--recipe", choices=sorted(SETTINGS))
@@ -223,6 +281,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.merge:
         out = merge()
         print(f"{len(out['cells'])} cells -> {RESULTS}")
+        print(markdown_tables(out))
         return
     if not args.recipe or not args.camera:
         sys.exit("give --recipe and at least one --camera NAME=ROOT (or --merge)")
