@@ -12,8 +12,10 @@ never overwritten, so a killed demo resumes where it stopped):
 5. train         ``lerobot-train --policy.type=vip`` on the play data               -> train/
 6. evaluate      ``lerobot-eval --env.type=vip_tabletop`` per tier, task and prompt, prompted
                  through ``--policy.prompt_set``                                    -> eval/
-7. report        success per task vs the random-play base rate, and the translation precision of each
-                 prompt (share of the k retrieved play episodes that do the task)  -> report.json, .md
+   controls      ViP (Oracle, k), ViP (Random), library mean (``eval.policy_ceiling``)  -> eval/controls.json
+7. report        success per task beside the controls and the random-play base rate, and the translation
+                 precision of each prompt (share of the k retrieved play episodes that do the task, k read
+                 from the checkpoint)                                              -> report.json, .md
 
 Seeds: play episodes use seeds [0, N); robot prompt videos [2_000_000, ...); evaluation episodes
 [1_000_000, ...); human clips the builder's own (splits never share a style). Training seed 0.
@@ -303,6 +305,42 @@ def stage_eval(
     return results
 
 
+CONTROLS = ("oracle_k", "random", "library_mean")
+
+
+def stage_controls(out: Path, checkpoint: Path, play: Path, variant: int, episodes: int) -> dict:
+    """ViP (Oracle, k), ViP (Random) and the library mean per task (``eval.policy_ceiling``): the same policy
+    handed the mean of k play episodes that do the task, of k random ones, or of the whole library, on the
+    prompted rows' evaluation seeds. Read beside a human-prompted success rate, they say how much of the gap
+    is retrieval (Oracle high) and how much the policy (Oracle low), and what a prompt-blind policy scores."""
+    from eval.policy_ceiling import ConditionError, evaluate_checkpoint
+
+    path = out / "eval" / "controls.json"
+    if path.exists():
+        print(f"reusing {path}")
+        return json.loads(path.read_text())
+    controls = {}
+    for t, task in enumerate(PAPER_TASKS):
+        for condition in CONTROLS:
+            try:
+                (cell,) = evaluate_checkpoint(
+                    checkpoint,
+                    play,
+                    variant,
+                    (task,),
+                    [condition],
+                    episodes,
+                    draws=2,
+                    seed=EVAL_SEED + 1000 * t,
+                )["cells"]
+            except ConditionError as err:  # e.g. no play episode does the task: reported, not fatal
+                print(f"  {task} {condition}: not measured ({err})")
+                cell = {"task": task, "condition": condition, "success": None, "reason": str(err)}
+            controls[f"{task}/{condition}"] = cell
+    path.write_text(json.dumps(controls, indent=1))
+    return controls
+
+
 def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: int, k: str = "1%") -> dict:
     """Share of the k retrieved play episodes that achieve the prompt's task (by the simulator), per prompt.
 
@@ -341,7 +379,7 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
     }
 
 
-def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
+def report_rows(success: dict, tp: dict, per_task: int, controls: dict) -> list[dict]:
     rows = []
     for task in PAPER_TASKS:
         rates = [success[(task, i)] for i in range(per_task)]
@@ -349,6 +387,12 @@ def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
         rows.append(
             {
                 "task": task,
+                **{
+                    f"{c}_success_pct": None
+                    if controls[f"{task}/{c}"]["success"] is None
+                    else 100 * controls[f"{task}/{c}"]["success"]
+                    for c in CONTROLS
+                },
                 "success_pct_mean": float(np.mean(rates)),
                 "success_pct_per_prompt": rates,
                 "translation_precision_mean": float(np.mean(precs)),
@@ -357,6 +401,10 @@ def report_rows(success: dict, tp: dict, per_task: int) -> list[dict]:
             }
         )
     return rows
+
+
+def _pct(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.0f}"
 
 
 def main() -> None:
@@ -396,12 +444,21 @@ def main() -> None:
         prompt_sets = {"robot": stage_robot_prompts(out, args.variant, n)}
     log(f"5/7 lerobot-train --policy.type=vip ({args.train_steps} steps, batch {args.batch_size})")
     checkpoint = stage_train(out, play, encoder, args.train_steps, args.batch_size)
-    log(f"6/7 lerobot-eval ({args.eval_episodes} episodes per task and prompt)")
+    log(f"6/7 lerobot-eval ({args.eval_episodes} episodes per task and prompt), then the controls")
+    knn_k = json.loads((checkpoint / "config.json").read_text())["knn_k"]  # the k retrieval uses
     tiers = {}
+    evals = {
+        tier: stage_eval(out, checkpoint, p, tier, args.variant, args.eval_episodes, n)
+        for tier, p in prompt_sets.items()
+    }
+    controls = stage_controls(out, checkpoint, play, args.variant, args.eval_episodes)
     for tier, prompts in prompt_sets.items():
-        success = stage_eval(out, checkpoint, prompts, tier, args.variant, args.eval_episodes, n)
-        tp = translation_precision(play, encoder, prompts, n)
-        tiers[tier] = {"rows": report_rows(success, tp, n), "k": tp["k"], "library_size": tp["library_size"]}
+        tp = translation_precision(play, encoder, prompts, n, k=knn_k)
+        tiers[tier] = {
+            "rows": report_rows(evals[tier], tp, n, controls),
+            "k": tp["k"],
+            "library_size": tp["library_size"],
+        }
     log("7/7 report")
     setting = (
         "zero-shot: encoder trained on generated human videos only, held-out human prompts"
@@ -431,15 +488,20 @@ def main() -> None:
             f"## prompts: {tier}",
             "",
             f"variant {args.variant}; library {result['library_size']} play episodes, k = {result['k']}; "
-            f"{args.eval_episodes} eval episodes per prompt, {n} prompts per task; one training seed (0).",
+            f"{args.eval_episodes} eval episodes per prompt and per control, {n} prompts per task; one "
+            "training seed (0). Controls, the same policy on the same evaluation seeds: ViP (Oracle, k) is "
+            "handed the mean of k play episodes that do the task, ViP (Random) that of k random ones, 'library "
+            "mean' that of all (2 draws each).",
             "",
-            "| task | success % (per prompt) | random-play base rate | translation precision (per prompt) |",
-            "|---|---|---|---|",
+            "| task | success % (per prompt) | ViP (Oracle, k) % | ViP (Random) % | library mean % "
+            "| random-play base rate | translation precision (per prompt) |",
+            "|---|---|---|---|---|---|---|",
         ]
         for r in result["rows"]:
             lines.append(
                 f"| {r['task']} | {r['success_pct_mean']:.0f} ({', '.join(f'{x:.0f}' for x in r['success_pct_per_prompt'])}) "
-                f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
+                + "".join(f"| {_pct(r[f'{c}_success_pct'])} " for c in CONTROLS)
+                + f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
                 f"({', '.join(f'{x:.2f}' for x in r['translation_precision_per_prompt'])}) |"
             )
         lines.append("")
