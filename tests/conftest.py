@@ -15,6 +15,46 @@ EMBED_DIM = 8
 IMAGE_SIZE = 24
 
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
+# Subprocesses import this checkout (not another clone that shares the cached venv).
+SUBPROCESS_ENV = {
+    **os.environ,
+    "HF_HUB_OFFLINE": "1",
+    "WANDB_MODE": "disabled",
+    "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]),
+}
+
+
+def train_tiny_vip(repo_id: str, root: Path, encoder_dir: Path, out_dir: Path, steps: int) -> Path:
+    """``lerobot-train --policy.type=vip`` of a tiny ViP (8-channel conv, 32 hidden, k = 2) on a local
+    dataset, in a subprocess as a user runs it; returns the last checkpoint's pretrained_model folder."""
+    import subprocess
+    import sys
+
+    cmd = [
+        str(Path(sys.executable).with_name("lerobot-train")),
+        "--policy.type=vip",
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={root}",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--policy.image_channels=[8,8,8,8]",
+        "--policy.hidden_dim=32",
+        "--policy.knn_k=2",
+        f"--policy.encoder_path={encoder_dir}",
+        f"--steps={steps}",
+        "--batch_size=4",
+        "--num_workers=0",
+        f"--save_freq={steps}",
+        "--log_freq=1",
+        "--wandb.enable=false",
+        f"--output_dir={out_dir}",
+    ]
+    result = subprocess.run(cmd, capture_output=True, text=True, env=SUBPROCESS_ENV, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return out_dir / "checkpoints" / "last" / "pretrained_model"
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(0)

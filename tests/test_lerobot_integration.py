@@ -2,24 +2,16 @@
 through LeRobot's own factories to act on a prompt video."""
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from conftest import SUBPROCESS_ENV as ENV
+from conftest import train_tiny_vip
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
-# Subprocesses import this checkout (not another clone that shares the cached venv).
-ENV = {
-    **os.environ,
-    "HF_HUB_OFFLINE": "1",
-    "WANDB_MODE": "disabled",
-    "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]),
-}
 
 
 def test_plugin_is_discovered_in_a_fresh_interpreter():
@@ -39,29 +31,7 @@ def test_plugin_is_discovered_in_a_fresh_interpreter():
 @pytest.fixture(scope="module")
 def trained_checkpoint(tmp_path_factory, tiny_dataset, encoder_dir) -> Path:
     out_dir = tmp_path_factory.mktemp("train") / "run"
-    lerobot_train = Path(sys.executable).with_name("lerobot-train")
-    cmd = [
-        str(lerobot_train),
-        "--policy.type=vip",
-        f"--dataset.repo_id={tiny_dataset.repo_id}",
-        f"--dataset.root={tiny_dataset.root}",
-        "--policy.device=cpu",
-        "--policy.push_to_hub=false",
-        "--policy.image_channels=[8,8,8,8]",
-        "--policy.hidden_dim=32",
-        "--policy.knn_k=2",
-        f"--policy.encoder_path={encoder_dir}",
-        "--steps=3",
-        "--batch_size=4",
-        "--num_workers=0",
-        "--save_freq=3",
-        "--log_freq=1",
-        "--wandb.enable=false",
-        f"--output_dir={out_dir}",
-    ]
-    result = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=600)
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return out_dir / "checkpoints" / "last" / "pretrained_model"
+    return train_tiny_vip(tiny_dataset.repo_id, tiny_dataset.root, encoder_dir, out_dir, steps=3)
 
 
 def test_lerobot_train_writes_a_vip_checkpoint_with_its_library(trained_checkpoint, tiny_dataset):

@@ -1,18 +1,12 @@
 """eval.policy_ceiling: oracle / random / sweep conditions, through LeRobot's rollout on a tiny checkpoint."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
+from conftest import train_tiny_vip
 
 from eval.policy_ceiling import ConditionError, condition_embeddings, evaluate_checkpoint, library_outcomes
 from eval.translation_precision import library_separability
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -81,33 +75,7 @@ def tabletop_checkpoint(tmp_path_factory, encoder_dir):
             str(encoder_dir),
         ]
     )
-    env = {
-        **os.environ,
-        "HF_HUB_OFFLINE": "1",
-        "WANDB_MODE": "disabled",
-        "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), os.environ.get("PYTHONPATH", "")]),
-    }
-    cmd = [
-        str(Path(sys.executable).with_name("lerobot-train")),
-        "--policy.type=vip",
-        "--dataset.repo_id=local/play",
-        f"--dataset.root={play}",
-        "--policy.device=cpu",
-        "--policy.push_to_hub=false",
-        "--policy.image_channels=[8,8,8,8]",
-        "--policy.hidden_dim=32",
-        "--policy.knn_k=2",
-        f"--policy.encoder_path={encoder_dir}",
-        "--steps=2",
-        "--batch_size=4",
-        "--num_workers=0",
-        "--save_freq=2",
-        "--wandb.enable=false",
-        f"--output_dir={root / 'train'}",
-    ]
-    result = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    return root / "train" / "checkpoints" / "last" / "pretrained_model", play
+    return train_tiny_vip("local/play", play, encoder_dir, root / "train", steps=2), play
 
 
 def test_conditions_run_through_lerobot_rollout(tabletop_checkpoint):
