@@ -141,10 +141,10 @@ _COLORS_2 = {
 # robot, as a person films their own hands, about 35-45 degrees down (DVD's cam0: 30 degrees from the
 # robot's base; its env2-env4 cameras: other oblique views). DVD's cam0 sits straight behind its arm;
 # here the ViperX's upper arm would hide the mug and the machine from there, so every camera stands to
-# one side of the arm. Each pose was chosen by measuring, with segmentation renders of the start pose,
-# that no task object is hidden by the arm (visible pixels with the arm / without it >= 0.98, variants
-# 1 and 4, seed 0) and that the objects fill as much of the frame as the fov allows
-# (``eval/bench_tabletop.py`` reports both). At 96x96 the mug covers 126-234 px (12-16 px across; DVD's 180x120: ~10 px).
+# one side of the arm. Each pose was chosen by measuring, with segmentation renders of the start pose
+# (``eval/camera_visibility.py``), that the arm hides no object (every variant, reset seeds 0-4: all of
+# each object's pixels visible, none on the image border) and that the objects fill as much of the frame
+# as the fov allows. At 96x96 the mug covers 126-234 px (12-16 px across; DVD's 180x120: ~10 px).
 SCENE_VERSION = 2  # 1: the top-down cameras of issue 3 (before issue 8); 2: DVD-style oblique cameras
 # (position, look-at point, vertical fov in degrees); the look-at points sit 5 cm above the table among
 # the objects.
@@ -156,7 +156,7 @@ _CAMERA_2 = dict(
 )  # 42 deg down
 _CAMERA_3 = dict(
     camera_pos=(-0.45, 0.0, 0.5), camera_target=(0.0, 0.38, 0.05), camera_fovy=40.0
-)  # other side, 38 deg
+)  # other side, 37 deg
 # The mug stands in front of the coffee machine, 6 cm beyond the centre of the play keypoint box
 # (behaviours.KEYPOINT_LOW/HIGH): the per-step mean of random play ends there, so with the mug at the
 # box's centre (issue 3's layout) the average play behaviour pushed it forward by itself (issue 8).
