@@ -330,7 +330,7 @@ def stage_controls(out: Path, checkpoint: Path, play: Path, variant: int, episod
                     (task,),
                     [condition],
                     episodes,
-                    draws=2,
+                    draws=episodes,  # one conditioning draw per episode: success varies a lot between draws
                     seed=EVAL_SEED + 1000 * t,
                 )["cells"]
             except ConditionError as err:  # e.g. no play episode does the task: reported, not fatal
@@ -491,7 +491,7 @@ def main() -> None:
             f"{args.eval_episodes} eval episodes per prompt and per control, {n} prompts per task; one "
             "training seed (0). Controls, the same policy on the same evaluation seeds: ViP (Oracle, k) is "
             "handed the mean of k play episodes that do the task, ViP (Random) that of k random ones, 'library "
-            "mean' that of all (2 draws each).",
+            "mean' that of all (a fresh draw of k episodes for every evaluation episode).",
             "",
             "| task | success % (per prompt) | ViP (Oracle, k) % | ViP (Random) % | library mean % "
             "| random-play base rate | translation precision (per prompt) |",

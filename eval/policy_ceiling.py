@@ -257,6 +257,8 @@ def aggregate(runs: list[dict]) -> list[dict]:
     out = []
     for (variant, task, condition, design), cells in groups.items():
         values = [c["success"] for c in cells]
+        n = int(sum(c["episodes"] for c in cells))
+        pooled = float(np.average(values, weights=[c["episodes"] for c in cells]))
         out.append(
             {
                 "variant": variant,
@@ -266,7 +268,9 @@ def aggregate(runs: list[dict]) -> list[dict]:
                 "success": float(np.mean(values)),
                 "success_std_over_checkpoints": float(np.std(values)),
                 "success_per_checkpoint": values,
-                "episodes": int(sum(c["episodes"] for c in cells)),
+                # binomial standard error of the pooled rate: the spread a rerun on other seeds would show
+                "success_binomial_se": float(np.sqrt(pooled * (1 - pooled) / n)) if n else float("nan"),
+                "episodes": n,
                 "checkpoints": len(cells),
                 "seeds": cells[0]["eval_seeds"],
                 "base_rate": cells[0]["library_base_rate"],
@@ -307,11 +311,18 @@ def main(argv: list[str] | None = None) -> None:
             + ", ".join(f"{t} {sep[t]['precision']:.2f} (base {sep[t]['base_rate']:.2f})" for t in args.tasks)
         )
     cells = aggregate(runs)
-    print("\nvariant | task | condition | success (spread over checkpoints) | episodes | library base rate")
+    print(
+        "\nvariant | task | condition | success (binomial s.e.; spread over checkpoints) | episodes | library base rate"
+    )
     for c in cells:
+        spread = (
+            f"; +-{100 * c['success_std_over_checkpoints']:.1f} over {c['checkpoints']}"
+            if c["checkpoints"] > 1
+            else ""
+        )
         print(
             f"{c['variant']} | {c['task']} | {c['condition']} | {100 * c['success']:.1f}% "
-            f"(+-{100 * c['success_std_over_checkpoints']:.1f}) | {c['episodes']} | {100 * c['base_rate']:.1f}%"
+            f"(se {100 * c['success_binomial_se']:.1f}{spread}) | {c['episodes']} | {100 * c['base_rate']:.1f}%"
         )
     if args.json:
         import lerobot
