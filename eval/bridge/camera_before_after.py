@@ -48,6 +48,7 @@ from eval.translation_precision import (
 from lerobot_vip.encoders.human_clips import preprocess_items
 from lerobot_vip.encoders.train_encoder import parse_args, train_all
 from lerobot_vip.encoders.vip_encoder import ViPEncoderConfig, ViPVideoEncoder
+from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 
 VARIANTS = (1, 2, 3, 4)
 TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
@@ -56,19 +57,23 @@ RUNS = Path("outputs/exp/camera")
 RESULTS = Path("docs/results/translation_precision.json")
 SETTINGS = {"e5": "paper", "e7": "workspace_clips"}
 # what each camera's caches are called (the old checkout predates the scene-version suffix)
+NEW = f"_scene{SCENE_VERSION}"  # this checkout's cameras
 LIBRARY_FILE = {
     "old": "outputs/libraries/play_env{v}_n1000_s0_96x96_f16.npz",
-    "new": "outputs/libraries/play_env{v}_n1000_s0_96x96_f16_scene2.npz",
+    "new": "outputs/libraries/play_env{v}_n1000_s0_96x96_f16" + NEW + ".npz",
 }
 WORKSPACE_PROMPTS = {
     "old": CACHE + "/prompts_workspace_v{v}_n10_s700000.npz",
-    "new": CACHE + "/prompts_workspace_v{v}_n10_s700000_scene2.npz",
+    "new": CACHE + "/prompts_workspace_v{v}_n10_s700000" + NEW + ".npz",
 }
 WORKSPACE_TRAIN = {
     "old": CACHE + "/train_workspace_n120_s800000.npz",
-    "new": CACHE + "/train_workspace_n120_s800000_scene2.npz",
+    "new": CACHE + "/train_workspace_n120_s800000" + NEW + ".npz",
 }
-CAMERA_NAMES = {"old": "top-down (issue 3, scene 1)", "new": "DVD-style oblique (issue 8, scene 2)"}
+CAMERA_NAMES = {
+    "old": "top-down (issue 3, scene 1)",
+    "new": f"DVD-style oblique (issue 8, scene {SCENE_VERSION})",
+}
 
 
 def load_items(path: str | Path) -> list[dict]:
