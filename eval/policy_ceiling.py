@@ -56,12 +56,18 @@ class ConditionError(ValueError):
 @dataclass
 class FixedEmbeddingStep(ProcessorStep):
     """Writes one fixed e^r (D,) into every observation of the batch, before ViP's retrieval step (which then
-    passes it through) and normalisation (which treats it like a training embedding)."""
+    passes it through) and normalisation (which treats it like a training embedding). In-memory only: it is
+    inserted into a loaded pipeline for an evaluation and never saved with a checkpoint."""
 
     embedding: torch.Tensor | None = None
 
     def __call__(self, transition: EnvTransition) -> EnvTransition:
+        if self.embedding is None:
+            raise ValueError(
+                "FixedEmbeddingStep.embedding is not set: assign the (D,) conditioning vector first."
+            )
         observation = dict(transition[TransitionKey.OBSERVATION])
+        # the batch size from any batched tensor (states (B, S), images (B, C, H, W)); they are batched here
         state = next(v for v in observation.values() if isinstance(v, torch.Tensor) and v.ndim >= 2)
         observation[OBS_VIDEO_EMBEDDING] = self.embedding.to(state.device).expand(state.shape[0], -1).clone()
         return {**transition, TransitionKey.OBSERVATION: observation}
