@@ -348,6 +348,7 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
     ``eval.translation_precision.translation_precision`` against the evaluation-only outcome labels.
     """
     from dataset_builders.build_play_dataset import load_episode_outcomes
+    from eval.policy_ceiling import library_outcomes
     from eval.translation_precision import translation_precision as precision_at_k
     from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
     from lerobot_vip.encoders import load_video_encoder
@@ -356,9 +357,7 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
 
     library = EmbeddingLibrary.from_dataset_root(play, "observation.video_embedding")
     outcomes = load_episode_outcomes(play)
-    by_episode = {o["episode_index"]: o["success"] for o in outcomes["episodes"]}
-    order = [int(e) for e in library.episode_index]
-    successes = {task: np.array([by_episode[e][task] for e in order]) for task in PAPER_TASKS}
+    successes = library_outcomes(play, library.episode_index)
     enc = load_video_encoder(encoder)
     prompt_set = PromptSet.from_json(prompts)
     tasks = [task for task in PAPER_TASKS for _ in range(per_task)]

@@ -299,6 +299,13 @@ def load_prompt_sets(
     return sets
 
 
+def load_play_library(path: str | Path, name: str, seed: int | None = None) -> RobotLibrary:
+    """A library cached by :func:`build_play_library` (.npz: ``videos`` and ``success_<task>`` arrays)."""
+    data = np.load(path)
+    successes = {k[len("success_") :]: data[k] for k in data.files if k.startswith("success_")}
+    return RobotLibrary(list(data["videos"]), successes, name=name, seed=seed)
+
+
 def build_play_library(
     variant: int,
     num_episodes: int,
@@ -330,9 +337,7 @@ def build_play_library(
         else None
     )
     if cache is not None and cache.is_file():
-        data = np.load(cache)
-        successes = {k[len("success_") :]: data[k] for k in data.files if k.startswith("success_")}
-        return RobotLibrary(list(data["videos"]), successes, name=f"env{variant}_s{seed}", seed=seed)
+        return load_play_library(cache, name=f"env{variant}_s{seed}", seed=seed)
     env = TableTopEnv(task="close_drawer", variant=variant, image_size=image_size, obs_type="state")
     behaviour = RandomKeypointPlay()
     keep = set(sample_frame_indices(env.episode_length, num_frames).tolist())

@@ -40,9 +40,9 @@ torch.set_num_threads(1)
 
 from eval.translation_precision import (
     PromptVideos,
-    RobotLibrary,
     evaluate,
     library_separability,
+    load_play_library,
     load_similarities,
 )
 from lerobot_vip.encoders.human_clips import preprocess_items
@@ -84,12 +84,6 @@ def load_items(path: str | Path) -> list[dict]:
     ]
 
 
-def load_library(path: str | Path, variant: int) -> RobotLibrary:
-    d = np.load(path)
-    successes = {k[len("success_") :]: d[k] for k in d.files if k.startswith("success_")}
-    return RobotLibrary(list(d["videos"]), successes, name=f"env{variant}", seed=0)
-
-
 def train(recipe: str, seed: int, camera: str, root: Path) -> Path:
     """Train (or reuse) the recipe's encoders; returns their directory."""
     out = Path(f"outputs/exp/camera/enc_{recipe}_s{seed}" + (f"_{camera}" if recipe == "e7" else ""))
@@ -125,7 +119,7 @@ def run(recipe: str, seed: int, camera: str, root: Path) -> Path:
     wild = PromptVideos([i["frames"] for i in wild_items], [i["task"] for i in wild_items], "wild")
     per_variant, separability = {}, {}
     for v in VARIANTS:
-        lib = load_library(root / LIBRARY_FILE[camera].format(v=v), v)
+        lib = load_play_library(root / LIBRARY_FILE[camera].format(v=v), name=f"env{v}", seed=0)
         ws_items = load_items(root / WORKSPACE_PROMPTS[camera].format(v=v))
         ws = PromptVideos([i["frames"] for i in ws_items], [i["task"] for i in ws_items], "workspace")
         per_variant[v] = evaluate(sims, [lib], [wild, ws], progress=False)
