@@ -177,6 +177,11 @@ def evaluate_checkpoint(
     from lerobot_vip.embedding_library import KnnK
     from lerobot_vip.processor_vip import ViPPromptRetrievalStep
 
+    if not (Path(checkpoint) / "config.json").is_file():
+        raise FileNotFoundError(
+            f"--checkpoint '{checkpoint}' is not a ViP checkpoint folder (no config.json): pass "
+            "<train output>/checkpoints/last/pretrained_model."
+        )
     config = PreTrainedConfig.from_pretrained(checkpoint)
     config.pretrained_path = checkpoint
     config.device = "cpu"

@@ -89,6 +89,12 @@ def test_conditions_run_through_lerobot_rollout(tabletop_checkpoint):
     assert result["separability"]["library_size"] == 8
 
 
+def test_a_folder_that_is_no_checkpoint_is_named(tmp_path, tabletop_checkpoint):
+    _, play = tabletop_checkpoint
+    with pytest.raises(FileNotFoundError, match="not a ViP checkpoint folder"):
+        evaluate_checkpoint(tmp_path, play, 1, ("close_drawer",), ["random"], episodes=1, draws=1)
+
+
 def test_a_dataset_other_than_the_checkpoints_is_refused(tabletop_checkpoint, tmp_path):
     from dataset_builders.build_play_dataset import main as build
 

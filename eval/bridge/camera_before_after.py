@@ -112,6 +112,12 @@ def run(recipe: str, seed: int, camera: str, root: Path) -> Path:
     if path.is_file():
         print(f"{path} exists: skipped", flush=True)
         return path
+    needed = [
+        root / f.format(v=v) for v in VARIANTS for f in (LIBRARY_FILE[camera], WORKSPACE_PROMPTS[camera])
+    ]
+    missing = [p for p in needed if not p.is_file()]
+    if missing:  # checked before training, which takes minutes
+        sys.exit(f"missing cache {missing[0]}: make it in {root} first (see the module docstring)")
     start = time.time()
     enc_dir = train(recipe, seed, camera, root)
     sims = load_similarities(enc_dir, ["vip", "dvd"])
@@ -286,9 +292,9 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit("give --recipe and at least one --camera NAME=ROOT (or --merge)")
     for seed in args.seeds:
         for spec in args.camera:
-            name, root = spec.split("=", 1)
-            if name not in LIBRARY_FILE:
-                sys.exit(f"--camera {spec!r}: the name must be one of {sorted(LIBRARY_FILE)}")
+            name, _, root = spec.partition("=")
+            if name not in LIBRARY_FILE or not root:
+                sys.exit(f"--camera {spec!r}: use NAME=CHECKOUT_ROOT with NAME one of {sorted(LIBRARY_FILE)}")
             run(args.recipe, seed, name, Path(root))
 
 
