@@ -4,22 +4,25 @@
         --dataset outputs/demo/play --variant 1 --episodes 20 --json outputs/policy_ceiling.json
 
 Success multiplies two factors: the translation precision of retrieval (``eval/translation_precision.py``)
-and what the policy does with the embedding it is handed. This measures the second, through LeRobot's own
+and what the policy does with what retrieval hands it. This measures the second, through LeRobot's own
 rollout (``lerobot.scripts.lerobot_eval.eval_policy``, the checkpoint's saved pre/post-processors), with
-the conditioning embedding e^r fixed per condition instead of retrieved from a prompt:
+the retrieved library episodes fixed per condition instead of found from a prompt. The checkpoint's own
+preprocessor turns those episodes into the conditioning, exactly as after retrieval: the mean of their
+embeddings (the paper's design), or for the key/value design also their aggregated value
+(``lerobot_vip/episode_values.py``):
 
-- ``oracle_k``: the mean of k library embeddings of episodes that do the task (what retrieval hands the
-  policy at translation precision 1; k is the checkpoint's ``knn_k`` on its library);
+- ``oracle_k``: k library episodes that do the task (retrieval at translation precision 1; k is the
+  checkpoint's ``knn_k`` on its library);
 - ``oracle_1``: one such episode (the paper: "select a robot demonstration that solves the target task");
-- ``random``: the mean of k random library embeddings (the paper's ViP (Random) row);
-- ``library_mean``: the mean of the whole library (what retrieval at chance tends to);
-- ``sweep_p<p>``: the mean of k embeddings of which round(p k) do the task and the rest do not, for p in
-  ``--sweep``: success(p), the precision retrieval must reach.
+- ``random``: k random library episodes (the paper's ViP (Random) row);
+- ``library_mean``: the whole library (what retrieval at chance tends to);
+- ``sweep_p<p>``: k episodes of which round(p k) do the task and the rest do not, for p in ``--sweep``:
+  success(p), the precision retrieval must reach.
 
 Which episodes do a task comes from the play dataset's ``meta/vip_episode_outcomes.json`` (evaluation-only
 labels, read here and nowhere in training). Each condition draws ``--draws`` conditioning vectors (rng
 ``--draw-seed``), and the episodes are spread evenly over them; evaluation seeds are ``--seed`` +
-0..episodes-1 for every condition, so conditions differ only by the embedding. The robot side's
+0..episodes-1 for every condition, so conditions differ only by the episodes handed over. The robot side's
 separability (mean pairwise cosine, self-kNN precision per task) is printed with the results.
 """
 
@@ -41,7 +44,6 @@ from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import ProcessorStep
 
 from eval.translation_precision import library_separability
-from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
 
 PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
@@ -54,22 +56,24 @@ class ConditionError(ValueError):
 
 
 @dataclass
-class FixedEmbeddingStep(ProcessorStep):
-    """Writes one fixed e^r (D,) into every observation of the batch, before ViP's retrieval step (which then
-    passes it through) and normalisation (which treats it like a training embedding). In-memory only: it is
-    inserted into a loaded pipeline for an evaluation and never saved with a checkpoint."""
+class FixedConditioningStep(ProcessorStep):
+    """Writes one fixed conditioning into every observation of the batch, before ViP's retrieval step (which
+    then passes it through) and normalisation (which treats it like a training embedding): e^r (D,) and, for
+    the key/value design, the value (V,). In-memory only: it is inserted into a loaded pipeline for an
+    evaluation and never saved with a checkpoint."""
 
-    embedding: torch.Tensor | None = None
+    conditioning: dict[str, torch.Tensor] | None = None
 
     def __call__(self, transition: EnvTransition) -> EnvTransition:
-        if self.embedding is None:
+        if not self.conditioning:
             raise ValueError(
-                "FixedEmbeddingStep.embedding is not set: assign the (D,) conditioning vector first."
+                "FixedConditioningStep.conditioning is not set: assign {observation key: (D,) vector} first."
             )
         observation = dict(transition[TransitionKey.OBSERVATION])
         # the batch size from any batched tensor (states (B, S), images (B, C, H, W)); they are batched here
         state = next(v for v in observation.values() if isinstance(v, torch.Tensor) and v.ndim >= 2)
-        observation[OBS_VIDEO_EMBEDDING] = self.embedding.to(state.device).expand(state.shape[0], -1).clone()
+        for key, vector in self.conditioning.items():
+            observation[key] = vector.to(state.device).expand(state.shape[0], -1).clone()
         return {**transition, TransitionKey.OBSERVATION: observation}
 
     def transform_features(
@@ -78,23 +82,24 @@ class FixedEmbeddingStep(ProcessorStep):
         return features
 
 
-def condition_embeddings(
+def condition_rows(
     condition: str,
     task: str,
-    embeddings: torch.Tensor,
     positives: np.ndarray,
     k: int,
     draws: int,
     rng: np.random.Generator,
     library_name: str = "library",
-) -> list[torch.Tensor]:
-    """The conditioning vectors (each (D,)) of ``condition`` for ``task``.
+) -> list[np.ndarray]:
+    """The library rows each draw of ``condition`` hands the policy for ``task``, as retrieval would: the
+    preprocessor turns them into its conditioning (the mean embedding; for the key/value design also the
+    aggregated value; ``ViPPromptRetrievalStep.conditioning_for_rows``).
 
     Args:
-        embeddings: (N, D) the library D^e. positives: (N,) bool, the episodes that do ``task``.
-        k: neighbours averaged (the checkpoint's rule on N).
+        positives: (N,) bool over the library's rows, the episodes that do ``task``.
+        k: neighbours retrieved (the checkpoint's rule on N).
     """
-    n = len(embeddings)
+    n = len(positives)
     pos, neg = np.flatnonzero(positives), np.flatnonzero(~positives)
 
     def need(count: int, have: np.ndarray, what: str) -> None:
@@ -105,32 +110,24 @@ def condition_embeddings(
                 "Use a larger play library, a smaller k (--k) or drop this condition."
             )
 
-    def mean_of(idx: np.ndarray) -> torch.Tensor:
-        return embeddings[torch.as_tensor(idx, dtype=torch.long)].mean(0)
-
     if condition == "library_mean":
-        return [embeddings.mean(0)]
+        return [np.arange(n)]
     if condition == "random":
-        return [mean_of(rng.choice(n, size=k, replace=False)) for _ in range(draws)]
+        return [rng.choice(n, size=k, replace=False) for _ in range(draws)]
     if condition == "oracle_1":
         need(1, pos, "positive")
-        return [mean_of(rng.choice(pos, size=1)) for _ in range(draws)]
+        return [rng.choice(pos, size=1) for _ in range(draws)]
     if condition == "oracle_k":
         need(k, pos, "positive")
-        return [mean_of(rng.choice(pos, size=k, replace=False)) for _ in range(draws)]
+        return [rng.choice(pos, size=k, replace=False) for _ in range(draws)]
     if condition.startswith("sweep_p"):
         p = float(condition.removeprefix("sweep_p"))
         n_pos = int(round(p * k))
         need(n_pos, pos, "positive")
         need(k - n_pos, neg, "negative")
         return [
-            mean_of(
-                np.concatenate(
-                    [
-                        rng.choice(pos, size=n_pos, replace=False),
-                        rng.choice(neg, size=k - n_pos, replace=False),
-                    ]
-                )
+            np.concatenate(
+                [rng.choice(pos, size=n_pos, replace=False), rng.choice(neg, size=k - n_pos, replace=False)]
             )
             for _ in range(draws)
         ]
@@ -188,8 +185,9 @@ def evaluate_checkpoint(
     policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
     pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
     retrieval_index = next(i for i, s in enumerate(pre.steps) if isinstance(s, ViPPromptRetrievalStep))
-    library = pre.steps[retrieval_index].library
-    fixed = FixedEmbeddingStep()
+    retrieval = pre.steps[retrieval_index]
+    library = retrieval.library
+    fixed = FixedConditioningStep()
     pre.steps.insert(retrieval_index, fixed)
     successes = library_outcomes(dataset, library.episode_index)
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
@@ -211,16 +209,16 @@ def evaluate_checkpoint(
         env = make_env(env_cfg, n_envs=n_envs)["vip_tabletop"][0]
         env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=config)
         for condition in conditions:
-            vectors = condition_embeddings(
-                condition, task, library.embeddings, successes[task], k, draws, rng, library_name=str(dataset)
+            draws_rows = condition_rows(
+                condition, task, successes[task], k, draws, rng, library_name=str(dataset)
             )
-            per_draw = np.array_split(np.arange(episodes), len(vectors))
+            per_draw = np.array_split(np.arange(episodes), len(draws_rows))
             results = []
             start = time.time()
-            for vector, episode_ids in zip(vectors, per_draw, strict=True):
+            for rows, episode_ids in zip(draws_rows, per_draw, strict=True):
                 if len(episode_ids) == 0:
                     continue
-                fixed.embedding = vector
+                fixed.conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
                 info = eval_policy(
                     env, policy, env_pre, env_post, pre, post, n_episodes=len(episode_ids),
                     start_seed=seed + int(episode_ids[0]),
@@ -231,11 +229,13 @@ def evaluate_checkpoint(
                     "variant": variant,
                     "task": task,
                     "condition": condition,
-                    "design": "paper",
+                    "design": config.design,
+                    "value_aggregate": config.value_aggregate if config.design == "key_value" else None,
+                    "time_input": config.time_input,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
                     "eval_seeds": f"{seed}..{seed + episodes - 1}",
-                    "draws": len(vectors),
+                    "draws": len(draws_rows),
                     "k": k,
                     "library_size": len(library),
                     "library_positives": int(successes[task].sum()),
@@ -245,7 +245,7 @@ def evaluate_checkpoint(
             )
             print(
                 f"  env{variant} {task:<18} {condition:<13} {100 * cells[-1]['success']:5.1f}% "
-                f"({len(results)} episodes, {len(vectors)} draws, {cells[-1]['seconds']:.0f} s)",
+                f"({len(results)} episodes, {len(draws_rows)} draws, {cells[-1]['seconds']:.0f} s)",
                 flush=True,
             )
         env.close()

@@ -22,6 +22,7 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import SIMILARITIES, KnnK
+from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
 
@@ -48,6 +49,12 @@ class ViPConfig(PreTrainedConfig):
         log_std_min / log_std_max: bounds on the Gaussian head's log standard deviation.
         sample_actions: sample a ~ pi(.|s, e) at inference instead of taking the mean.
         embedding_dim: D; 0 means "read it from the dataset's observation.video_embedding feature".
+        time_input: also feed the policy the time since the episode started, t / episode_horizon (its
+            own clock: the dataset's ``timestamp`` in training, the count of ``select_action`` calls since
+            ``reset()`` at inference). Play is a sequence of timed segments, so a reactive policy that
+            does not know t cannot tell which part of the conditioned episode it is in.
+        fps / episode_horizon: frames per second and the longest episode (frames) of the training
+            dataset, for the clock; 0 = read them from the dataset when the policy is made.
         knn_k: k of the k-NN translation: "1%" of the library (paper: 1% TableTop, 0.5% Kitchen),
             a fraction "0.01" or a count "10".
         similarity: d in the k-NN search ("cosine" as in the paper, or "dot").
@@ -57,6 +64,13 @@ class ViPConfig(PreTrainedConfig):
         prompt_set: JSON file mapping task names to prompt videos (a path or a list of paths, relative to
             the JSON file); the env's task name picks the prompt at evaluation time.
         prompt_index: which video to use when a prompt-set entry lists several.
+        design: "paper" (the policy is conditioned on e^r, the library's keys) or "key_value" (retrieval
+            matches keys e^r, the policy is conditioned on g_psi(v^r), a code of the retrieved episodes' own
+            robot trajectory learned with the policy; ``lerobot_vip/episode_values.py``).
+        value_points: frames of the episode's ``observation.state`` trajectory in v^r (key/value design).
+        value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
+        value_aggregate: how the k retrieved values combine: "medoid" (the retrieved episode nearest the
+            mean key) or "mean" (key/value design).
     """
 
     # Inputs / outputs
@@ -85,6 +99,9 @@ class ViPConfig(PreTrainedConfig):
     log_std_max: float = 2.0
     sample_actions: bool = False
     embedding_dim: int = 0
+    time_input: bool = False
+    fps: int = 0
+    episode_horizon: int = 0
 
     # Retrieval (prompt-video preprocessor)
     knn_k: str = "1%"
@@ -93,6 +110,12 @@ class ViPConfig(PreTrainedConfig):
     prompt_video: str | None = None
     prompt_set: str | None = None
     prompt_index: int = 0
+
+    # Library design (issue 9)
+    design: str = "paper"
+    value_points: int = 13
+    value_dim: int = 64
+    value_aggregate: str = "medoid"
 
     # Training presets
     optimizer_lr: float = 3e-4
@@ -126,6 +149,16 @@ class ViPConfig(PreTrainedConfig):
             )
         if not 0.0 <= self.embedding_dropout < 1.0:
             raise ValueError(f"ViPConfig.embedding_dropout must be in [0, 1), got {self.embedding_dropout}.")
+        if self.design not in DESIGNS:
+            raise ValueError(f"ViPConfig.design={self.design!r} is not supported; choose one of {DESIGNS}.")
+        if self.value_aggregate not in VALUE_AGGREGATES:
+            raise ValueError(
+                f"ViPConfig.value_aggregate={self.value_aggregate!r} is not supported; choose one of {VALUE_AGGREGATES}."
+            )
+        if self.value_points < 2 or self.value_dim < 1:
+            raise ValueError(
+                f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
+            )
         if len(self.image_channels) == 0:
             raise ValueError("ViPConfig.image_channels must list at least one layer width.")
 
@@ -190,6 +223,11 @@ class ViPConfig(PreTrainedConfig):
                 "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
                 "'observation.environment_state' with use_env_state=True) in the dataset."
             )
+        if self.design == "key_value" and OBS_STATE not in features:
+            raise ValueError(
+                "ViPConfig.design='key_value' reads each episode's value from its 'observation.state' trajectory, "
+                f"which the dataset does not provide ({sorted(features)}); use --policy.design=paper."
+            )
         if self.output_features and ACTION not in self.output_features:
             raise ValueError(f"The ViP policy predicts '{ACTION}', which the dataset does not provide.")
 
@@ -206,5 +244,21 @@ class ViPConfig(PreTrainedConfig):
             keys.append(OBS_ENV_STATE)
         return keys
 
+    def value_input_dim(self) -> int:
+        """V = value_points x S, the raw value v^r of the key/value design."""
+        return self.value_points * int(self.input_features[OBS_STATE].shape[-1])
+
     def state_input_dim(self) -> int:
-        return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys)
+        return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys) + int(self.time_input)
+
+    def read_clock_from_dataset(self, dataset_meta) -> None:
+        """fps and episode_horizon from a LeRobotDatasetMetadata (for ``time_input``), where not set."""
+        if not self.time_input or (self.fps and self.episode_horizon):
+            return
+        if dataset_meta is None:
+            raise ValueError(
+                "ViPConfig.time_input=True needs the dataset's fps and longest episode: make the policy from a "
+                "dataset (lerobot-train does) or set --policy.fps and --policy.episode_horizon."
+            )
+        self.fps = self.fps or int(dataset_meta.fps)
+        self.episode_horizon = self.episode_horizon or int(max(dataset_meta.episodes["length"]))

@@ -64,13 +64,19 @@ class EmbeddingLibrary:
     """D^e: N robot embeddings of dimension D, with exact top-k search.
 
     Args:
-        embeddings: (N, D) float tensor, e^r_i in row i.
-        episode_index: (N,) int tensor, the dataset episode each row came from (for inspection).
+        embeddings: (N, D) float tensor, e^r_i in row i (the keys retrieval matches a prompt against).
+        episode_index: (N,) int tensor, the dataset episode each row came from.
         similarity: "cosine" (default, the paper's d) or "dot".
+        values: optional (N, V) standardised values v^r_i of the key/value design (``episode_values.py``);
+            None for the paper's library, whose values are its keys.
     """
 
     def __init__(
-        self, embeddings: torch.Tensor, episode_index: torch.Tensor | None = None, similarity: str = "cosine"
+        self,
+        embeddings: torch.Tensor,
+        episode_index: torch.Tensor | None = None,
+        similarity: str = "cosine",
+        values: torch.Tensor | None = None,
     ):
         if embeddings.ndim != 2 or embeddings.shape[0] == 0:
             raise ValueError(
@@ -83,6 +89,12 @@ class EmbeddingLibrary:
             torch.arange(len(embeddings)) if episode_index is None else episode_index.long().contiguous()
         )
         self.similarity = similarity
+        if values is not None and (values.ndim != 2 or values.shape[0] != embeddings.shape[0]):
+            raise ValueError(
+                f"The library's values must be one row per embedding, (N={embeddings.shape[0]}, V); got shape "
+                f"{tuple(values.shape)}."
+            )
+        self.values = None if values is None else values.float().contiguous()  # (N, V)
         # Unit-norm copy for cosine search; computed once.
         self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
 
@@ -150,6 +162,35 @@ class EmbeddingLibrary:
         if idx.ndim == 1:
             return self.embeddings.index_select(0, idx).mean(dim=0)
         return torch.stack([self.embeddings.index_select(0, row).mean(dim=0) for row in idx])
+
+    def with_similarity(self, similarity: str) -> EmbeddingLibrary:
+        """The same entries searched with another similarity."""
+        return EmbeddingLibrary(self.embeddings, self.episode_index, similarity, self.values)
+
+    def rows_of_episodes(self, episodes: torch.Tensor) -> torch.Tensor:
+        """Library rows of dataset episode indices: (B,) -> (B,); an episode not in the library is an error."""
+        lookup = {int(e): i for i, e in enumerate(self.episode_index.tolist())}
+        missing = sorted({int(e) for e in episodes.reshape(-1).tolist()} - set(lookup))
+        if missing:
+            raise KeyError(
+                f"Episodes {missing[:5]} are not in the embedding library ({len(self)} episodes, "
+                f"{int(self.episode_index.min())}..{int(self.episode_index.max())}): the library and the training "
+                "dataset must be the same."
+            )
+        return torch.tensor([lookup[int(e)] for e in episodes.reshape(-1).tolist()], dtype=torch.long)
+
+    def conditioning(
+        self, rows: torch.Tensor, value_aggregate: str = "medoid"
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """What retrieval of ``rows`` (k,) hands the policy: the mean embedding (D,) (the paper's e^r) and, for a
+        key/value library, the aggregated value (V,) (``episode_values.aggregate_values``); else None."""
+        rows = torch.as_tensor(rows, dtype=torch.long).reshape(-1)
+        embedding = self.embeddings.index_select(0, rows).mean(0)
+        if self.values is None:
+            return embedding, None
+        from lerobot_vip.episode_values import aggregate_values
+
+        return embedding, aggregate_values(self.values, self._keys, rows, value_aggregate)
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:
         q = torch.as_tensor(query, dtype=torch.float32)

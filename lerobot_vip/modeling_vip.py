@@ -6,8 +6,9 @@ inference the prompt-video preprocessor (processor_vip.py) writes the k-NN trans
 prompt into the same key, so the policy never sees a human embedding.
 
     camera images (B, 3, H, W) ──> ViPImageEncoder (conv x4, spatial softmax) ──> (B, F) per camera ─┐
-    observation.state (B, S) [+ environment_state] ─────────────────────────────────────────────────┤
+    observation.state (B, S) [+ environment_state] [+ t / T] ────────────────────────────────────────┤
     observation.video_embedding e (B, D) ──> dropout (train) ───────────────────────────────────────┤
+      (key/value design: observation.episode_value v (B, V) ──> ViPValueEncoder g_psi ──> (B, value_dim) instead)
                                                                                                       v
                                               MLP trunk (hidden_dim x n_hidden_layers, Mish) ──> h (B, H)
                                                                                                       v
@@ -25,6 +26,9 @@ from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
+from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+
+TIMESTAMP = "timestamp"  # seconds since the episode started (LeRobotDataset frames; the policy's clock)
 
 
 class ViPPolicy(PreTrainedPolicy):
@@ -33,9 +37,10 @@ class ViPPolicy(PreTrainedPolicy):
     config_class = ViPConfig
     name = "vip"
 
-    def __init__(self, config: ViPConfig, **kwargs):
+    def __init__(self, config: ViPConfig, dataset_meta=None, **kwargs):
         super().__init__(config)
         config.validate_features()
+        config.read_clock_from_dataset(dataset_meta)
         self.config = config
         self.model = ViPModel(config)
         if config.pretrained_path:
@@ -51,6 +56,7 @@ class ViPPolicy(PreTrainedPolicy):
     def reset(self) -> None:
         """Call at every environment reset: drops queued actions."""
         self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        self._steps_since_reset = 0  # the clock of ``time_input``
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -65,6 +71,12 @@ class ViPPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         """One action (B, A) per call; a new chunk is predicted when the queue of n_action_steps runs out."""
         self.eval()
+        if self.config.time_input and TIMESTAMP not in batch:
+            b = next(
+                v for k, v in batch.items() if k.startswith("observation.") and isinstance(v, Tensor)
+            ).shape[0]
+            batch = {**batch, TIMESTAMP: torch.full((b,), self._steps_since_reset / self.config.fps)}
+        self._steps_since_reset += 1
         if len(self._action_queue) == 0:
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]  # (B, n, A)
             self._action_queue.extend(chunk.transpose(0, 1))
@@ -129,6 +141,21 @@ class ViPImageEncoder(nn.Module):
         return self.out(torch.cat([self.keypoints(maps), pooled], dim=-1))
 
 
+class ViPValueEncoder(nn.Module):
+    """g_psi of the key/value design: a standardised episode trajectory v^r (B, V) -> value code (B, value_dim)."""
+
+    def __init__(self, in_dim: int, hidden_dim: int, value_dim: int):
+        super().__init__()
+        self.in_dim = in_dim
+        self.net = nn.Sequential(
+            nn.Linear(in_dim, hidden_dim), nn.LayerNorm(hidden_dim), nn.Mish(),
+            nn.Linear(hidden_dim, value_dim), nn.LayerNorm(value_dim),
+        )  # fmt: skip
+
+    def forward(self, value: Tensor) -> Tensor:
+        return self.net(value)
+
+
 class ViPModel(nn.Module):
     """The network behind :class:`ViPPolicy`: inputs dict -> Gaussian (mean, log_std), each (B, chunk, A)."""
 
@@ -144,9 +171,15 @@ class ViPModel(nn.Module):
                 for key in self.image_keys
             }
         )
-        in_dim = (
-            len(self.image_keys) * config.image_feature_dim + config.state_input_dim() + config.embedding_dim
+        self.key_value = config.design == "key_value"
+        # g_psi: the value code of the key/value design, learned with the policy (episode_values.py)
+        self.value_encoder = (
+            ViPValueEncoder(config.value_input_dim(), config.hidden_dim, config.value_dim)
+            if self.key_value
+            else None
         )
+        conditioning_dim = config.value_dim if self.key_value else config.embedding_dim
+        in_dim = len(self.image_keys) * config.image_feature_dim + config.state_input_dim() + conditioning_dim
         layers: list[nn.Module] = []
         for _ in range(config.n_hidden_layers):
             layers += [nn.Linear(in_dim, config.hidden_dim), nn.LayerNorm(config.hidden_dim), nn.Mish()]
@@ -163,6 +196,39 @@ class ViPModel(nn.Module):
         nn.init.constant_(self.log_std_head.bias, x0)
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        conditioning = self._value_code(batch) if self.key_value else self._embedding(batch)
+        parts = [self._last_step(batch[key]) for key in self.state_keys]
+        if self.config.time_input:
+            parts.append(self._phase(batch))
+        for key in self.image_keys:
+            parts.append(self.image_encoders[key.replace(".", "_")](self._last_step(batch[key], image=True)))
+        parts.append(self.embedding_dropout(conditioning))
+        h = self.trunk(torch.cat(parts, dim=-1))
+        b = h.shape[0]
+        mean = self.mean_head(h).view(b, self.config.chunk_size, self.action_dim)
+        log_std = self.log_std_head(h).view(b, self.config.chunk_size, self.action_dim)
+        # Soft clamp keeps gradients alive at the bounds (as in SAC/TD-MPC implementations).
+        lo, hi = self.config.log_std_min, self.config.log_std_max
+        log_std = lo + 0.5 * (hi - lo) * (torch.tanh(log_std) + 1)
+        return mean, log_std
+
+    def _value_code(self, batch: dict[str, Tensor]) -> Tensor:
+        """g_psi(v^r) (B, value_dim) of the key/value design."""
+        if OBS_EPISODE_VALUE not in batch:
+            raise KeyError(
+                f"This ViP policy uses the key/value design but the batch has no '{OBS_EPISODE_VALUE}': run it "
+                "through its saved preprocessor, which writes the retrieved episodes' value."
+            )
+        value = self._last_step(batch[OBS_EPISODE_VALUE])
+        if value.shape[-1] != self.value_encoder.in_dim:
+            raise ValueError(
+                f"'{OBS_EPISODE_VALUE}' has dimension {value.shape[-1]} but this policy was trained on "
+                f"{self.value_encoder.in_dim}-d values (value_points x state size)."
+            )
+        return self.value_encoder(value)
+
+    def _embedding(self, batch: dict[str, Tensor]) -> Tensor:
+        """e^r (B, D) of the paper's design."""
         if OBS_VIDEO_EMBEDDING not in batch:
             raise KeyError(
                 f"The batch has no '{OBS_VIDEO_EMBEDDING}'. At inference the ViP preprocessor writes it from the "
@@ -177,18 +243,17 @@ class ViPModel(nn.Module):
                 f"'{OBS_VIDEO_EMBEDDING}' has dimension {embedding.shape[-1]} but this policy was trained on "
                 f"{self.config.embedding_dim}-d embeddings; use the encoder the training dataset was embedded with."
             )
-        parts = [self._last_step(batch[key]) for key in self.state_keys]
-        for key in self.image_keys:
-            parts.append(self.image_encoders[key.replace(".", "_")](self._last_step(batch[key], image=True)))
-        parts.append(self.embedding_dropout(embedding))
-        h = self.trunk(torch.cat(parts, dim=-1))
-        b = h.shape[0]
-        mean = self.mean_head(h).view(b, self.config.chunk_size, self.action_dim)
-        log_std = self.log_std_head(h).view(b, self.config.chunk_size, self.action_dim)
-        # Soft clamp keeps gradients alive at the bounds (as in SAC/TD-MPC implementations).
-        lo, hi = self.config.log_std_min, self.config.log_std_max
-        log_std = lo + 0.5 * (hi - lo) * (torch.tanh(log_std) + 1)
-        return mean, log_std
+        return embedding
+
+    def _phase(self, batch: dict[str, Tensor]) -> Tensor:
+        """t / episode_horizon (B, 1), t in frames since the episode started, from the batch's timestamp (s)."""
+        if TIMESTAMP not in batch:
+            raise KeyError(
+                f"ViPConfig.time_input=True but the batch has no '{TIMESTAMP}': training batches carry the "
+                "dataset's; at inference ViPPolicy.select_action adds its own clock."
+            )
+        t = torch.as_tensor(batch[TIMESTAMP], dtype=torch.float32).reshape(-1, 1)
+        return torch.round(t * self.config.fps) / self.config.episode_horizon
 
     @staticmethod
     def _last_step(x: Tensor, image: bool = False) -> Tensor:

@@ -12,6 +12,11 @@ checkpoint published to the Hub carries it; the encoder travels as a reference (
 
 Normalisation runs after retrieval, so the translated embedding is normalised exactly like the
 dataset embeddings were during training.
+
+With ``design="key_value"`` (``episode_values.py``) the library also holds a value v^r per episode (the
+episode's own robot trajectory, standardised here): retrieval still ranks episodes by their keys e^r, and the
+step writes the aggregated value of the retrieved episodes into ``observation.episode_value`` beside the mean
+key. During training it writes each sample's own episode value (looked up by ``episode_index``).
 """
 
 from __future__ import annotations
@@ -35,12 +40,27 @@ from lerobot.utils.constants import OBS_STATE
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
 from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
+from lerobot_vip.episode_values import (
+    DESIGNS,
+    OBS_EPISODE_VALUE,
+    VALUE_AGGREGATES,
+    episode_trajectories_from_dataset_root,
+    standardise,
+)
 from lerobot_vip.prompts import PromptSet, PromptSetError
 from lerobot_vip.video_io import read_video
 
 logger = logging.getLogger(__name__)
 
-RETRIEVAL_SETTINGS = ("encoder_path", "prompt_video", "prompt_set", "prompt_index", "knn_k", "similarity")
+RETRIEVAL_SETTINGS = (
+    "encoder_path",
+    "prompt_video",
+    "prompt_set",
+    "prompt_index",
+    "knn_k",
+    "similarity",
+    "value_aggregate",
+)
 
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
 # --policy.path=... --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the
@@ -64,7 +84,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
     """Write the k-NN robot embedding e^r for the prompt video into every observation.
 
     - An observation that already has ``observation.video_embedding`` passes through unchanged (training
-      batches, oracle or robot-video prompts).
+      batches, oracle or robot-video prompts); with the key/value design a training batch also gets each
+      sample's own episode value (by ``episode_index``), unless it carries ``observation.episode_value``.
     - Otherwise the prompt comes from ``prompt_set`` (looked up by the transition's ``task``) or
       ``prompt_video``; it is encoded once and its translation cached per video file.
 
@@ -78,7 +99,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
             in this process (so CLI overrides of a loaded checkpoint reach its saved step); the copy is the
             step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
             take their settings from the config they are given instead.
-        library: D^e, built from the training dataset; saved as the step's state.
+        design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
+        value_aggregate: "medoid" or "mean" (``episode_values.VALUE_AGGREGATES``), key/value design only.
+        library: D^e (and the values), built from the training dataset; saved as the step's state.
     """
 
     embedding_dim: int = 0
@@ -89,14 +112,22 @@ class ViPPromptRetrievalStep(ProcessorStep):
     prompt_set: str | None = None
     prompt_index: int = 0
     use_policy_settings: bool = True
+    design: str = "paper"
+    value_aggregate: str = "medoid"
     library: EmbeddingLibrary | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._encoder = None
         self._encoder_loaded_from: str | None = None
-        self._cache: dict[tuple, torch.Tensor] = {}
+        self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
         self._policy_settings = dict(_LAST_LOADED_POLICY_SETTINGS) if self.use_policy_settings else {}
         KnnK.parse(self.knn_k)
+        if self.design not in DESIGNS:
+            raise ValueError(f"ViPPromptRetrievalStep.design={self.design!r}: choose one of {DESIGNS}.")
+        if self.value_aggregate not in VALUE_AGGREGATES:
+            raise ValueError(
+                f"ViPPromptRetrievalStep.value_aggregate={self.value_aggregate!r}: choose one of {VALUE_AGGREGATES}."
+            )
         if self.library is not None:
             self._check_library_dim(self.library)
 
@@ -112,7 +143,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
         if observation is None:
             return transition
         if OBS_VIDEO_EMBEDDING in observation:
-            return _batched_embedding(transition, observation)
+            transition = _batched_embedding(transition, observation)
+            if self.design == "key_value" and OBS_EPISODE_VALUE not in observation:
+                transition = self._with_own_episode_values(transition)
+            return transition
         batch_size = _batch_size(observation)
         complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
         tasks = complementary.get("task")
@@ -120,24 +154,31 @@ class ViPPromptRetrievalStep(ProcessorStep):
             tasks = [tasks] * batch_size
         if len(tasks) != batch_size:
             raise ValueError(f"Got {len(tasks)} task names for a batch of {batch_size} observations.")
-        embeddings = torch.stack([self.embedding_for_task(task) for task in tasks])  # (B, D)
+        conditionings = [self.conditioning_for_task(task) for task in tasks]
         observation = dict(observation)
-        observation[OBS_VIDEO_EMBEDDING] = embeddings
+        for name in conditionings[0]:
+            observation[name] = torch.stack([c[name] for c in conditionings])  # (B, D) / (B, V)
         new_transition = dict(transition)
         new_transition[TransitionKey.OBSERVATION] = observation
         return new_transition
 
     def embedding_for_task(self, task: str | None) -> torch.Tensor:
         """e^r (D,) for the prompt of ``task`` (or the single prompt video)."""
+        return self.conditioning_for_task(task)[OBS_VIDEO_EMBEDDING]
+
+    def conditioning_for_task(self, task: str | None) -> dict[str, torch.Tensor]:
+        """What the policy gets for the prompt of ``task``: {e^r (D,)[, value (V,)]}, cached per prompt video."""
         s = self.settings()
         video_path = self._prompt_path(task, s)
-        key = (str(video_path), s["knn_k"], s["similarity"], s["encoder_path"])
+        key = (str(video_path), s["knn_k"], s["similarity"], s["encoder_path"], s["value_aggregate"])
         if key not in self._cache:
             self._cache[key] = self.translate_video(video_path, s)
         return self._cache[key]
 
-    def translate_video(self, video_path: str | Path, s: dict[str, Any] | None = None) -> torch.Tensor:
-        """Encode a prompt video and return its k-NN translation in the library (D,)."""
+    def translate_video(
+        self, video_path: str | Path, s: dict[str, Any] | None = None
+    ) -> dict[str, torch.Tensor]:
+        """Encode a prompt video and return what its k-NN retrieval in the library hands the policy."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
         encoder = self._get_encoder(s["encoder_path"])
@@ -145,7 +186,43 @@ class ViPPromptRetrievalStep(ProcessorStep):
         prompt_embedding = torch.from_numpy(encoder.encode(frames, source=f"prompt video '{video_path}'"))
         k = KnnK.parse(s["knn_k"]).resolve(len(library))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
-        return library.translate(prompt_embedding, k)
+        return self.conditioning_for_rows(library.topk_set(prompt_embedding, k), s)
+
+    def conditioning_for_rows(
+        self, rows: torch.Tensor, s: dict[str, Any] | None = None
+    ) -> dict[str, torch.Tensor]:
+        """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
+        s = s or self.settings()
+        library = self._require_library(s["similarity"])
+        embedding, value = library.conditioning(rows, s["value_aggregate"])
+        if self.design == "key_value":
+            if value is None:
+                raise ValueError(
+                    "This ViP preprocessor uses the key/value design but its library holds no values: build it from "
+                    "the training dataset with design='key_value' (make_vip_pre_post_processors does)."
+                )
+            return {OBS_VIDEO_EMBEDDING: embedding, OBS_EPISODE_VALUE: value}
+        return {OBS_VIDEO_EMBEDDING: embedding}
+
+    def _with_own_episode_values(self, transition: EnvTransition) -> EnvTransition:
+        """Training batches of the key/value design: each sample's own episode value v^r, by ``episode_index``."""
+        complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
+        episodes = complementary.get("episode_index")
+        if episodes is None:
+            raise KeyError(
+                f"The key/value design needs '{OBS_EPISODE_VALUE}' or the batch's 'episode_index' to look it up; a "
+                "batch that carries its own embedding (an oracle) must carry its value too."
+            )
+        library = self._require_library(self.similarity)
+        if library.values is None:
+            raise ValueError("The key/value design's library holds no values (see conditioning_for_rows).")
+        values = library.values.index_select(0, library.rows_of_episodes(torch.as_tensor(episodes)))
+        observation = dict(transition[TransitionKey.OBSERVATION])
+        embedding = observation[OBS_VIDEO_EMBEDDING]
+        observation[OBS_EPISODE_VALUE] = (
+            values.to(embedding.device) if isinstance(embedding, torch.Tensor) else values
+        )
+        return {**transition, TransitionKey.OBSERVATION: observation}
 
     def get_config(self) -> dict[str, Any]:
         return {
@@ -157,22 +234,30 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "prompt_set": self.prompt_set,
             "prompt_index": self.prompt_index,
             "use_policy_settings": self.use_policy_settings,
+            "design": self.design,
+            "value_aggregate": self.value_aggregate,
         }
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         if self.library is None:
             return {}
-        return {
+        state = {
             "library_embeddings": self.library.embeddings,
             "library_episode_index": self.library.episode_index,
         }
+        if self.library.values is not None:
+            state["library_values"] = self.library.values
+        return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         if "library_embeddings" not in state:
             self.library = None
             return
         library = EmbeddingLibrary(
-            state["library_embeddings"], state.get("library_episode_index"), similarity=self.similarity
+            state["library_embeddings"],
+            state.get("library_episode_index"),
+            similarity=self.similarity,
+            values=state.get("library_values"),
         )
         self._check_library_dim(library)
         self.library = library
@@ -188,6 +273,11 @@ class ViPPromptRetrievalStep(ProcessorStep):
         obs.setdefault(
             OBS_VIDEO_EMBEDDING, PolicyFeature(type=FeatureType.STATE, shape=(self.embedding_dim,))
         )
+        if self.design == "key_value" and self.library is not None and self.library.values is not None:
+            obs.setdefault(
+                OBS_EPISODE_VALUE,
+                PolicyFeature(type=FeatureType.STATE, shape=(self.library.values.shape[1],)),
+            )
         return {**features, PipelineFeatureType.OBSERVATION: obs}
 
     # --- helpers --------------------------------------------------------------------------------------
@@ -213,7 +303,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
             )
         if self.library.similarity != similarity:
-            self.library = EmbeddingLibrary(self.library.embeddings, self.library.episode_index, similarity)
+            self.library = self.library.with_similarity(similarity)
         return self.library
 
     def _get_encoder(self, encoder_path: str | None):
@@ -261,14 +351,29 @@ def _batch_size(observation: dict[str, Any]) -> int:
     raise ValueError(f"Cannot infer the batch size from observation keys {sorted(observation)}.")
 
 
-def build_library_from_dataset_meta(dataset_meta: Any, similarity: str = "cosine") -> EmbeddingLibrary:
-    """D^e from a LeRobotDatasetMetadata (its local root holds the data files)."""
+def build_library_from_dataset_meta(
+    dataset_meta: Any, similarity: str = "cosine", value_points: int | None = None
+) -> EmbeddingLibrary:
+    """D^e from a LeRobotDatasetMetadata (its local root holds the data files); with ``value_points`` also the
+    key/value design's standardised values v^r (``episode_values.py``), aligned row by row."""
     if OBS_VIDEO_EMBEDDING not in dataset_meta.features:
         raise KeyError(
             f"The dataset '{dataset_meta.repo_id}' has no '{OBS_VIDEO_EMBEDDING}' feature. Embed its episodes first: "
             "python -m dataset_builders.embed_dataset --help."
         )
-    return EmbeddingLibrary.from_dataset_root(dataset_meta.root, OBS_VIDEO_EMBEDDING, similarity=similarity)
+    library = EmbeddingLibrary.from_dataset_root(
+        dataset_meta.root, OBS_VIDEO_EMBEDDING, similarity=similarity
+    )
+    if value_points is None:
+        return library
+    episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points)
+    if not torch.equal(episodes, library.episode_index):
+        raise ValueError(
+            f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state columns'; "
+            "re-embed it (python -m dataset_builders.embed_dataset)."
+        )
+    standardised, _, _ = standardise(values)
+    return EmbeddingLibrary(library.embeddings, library.episode_index, similarity, values=standardised)
 
 
 def make_vip_pre_post_processors(
@@ -286,7 +391,8 @@ def make_vip_pre_post_processors(
     )
     library = None
     if dataset_meta is not None:
-        library = build_library_from_dataset_meta(dataset_meta, config.similarity)
+        value_points = config.value_points if config.design == "key_value" else None
+        library = build_library_from_dataset_meta(dataset_meta, config.similarity, value_points)
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
@@ -296,6 +402,8 @@ def make_vip_pre_post_processors(
         prompt_video=config.prompt_video,
         prompt_set=config.prompt_set,
         prompt_index=config.prompt_index,
+        design=config.design,
+        value_aggregate=config.value_aggregate,
         library=library,
     )
     retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint

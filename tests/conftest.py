@@ -25,9 +25,12 @@ SUBPROCESS_ENV = {
 }
 
 
-def train_tiny_vip(repo_id: str, root: Path, encoder_dir: Path, out_dir: Path, steps: int) -> Path:
+def train_tiny_vip(
+    repo_id: str, root: Path, encoder_dir: Path, out_dir: Path, steps: int, extra: tuple[str, ...] = ()
+) -> Path:
     """``lerobot-train --policy.type=vip`` of a tiny ViP (8-channel conv, 32 hidden, k = 2) on a local
-    dataset, in a subprocess as a user runs it; returns the last checkpoint's pretrained_model folder."""
+    dataset, in a subprocess as a user runs it (``extra``: more CLI arguments); returns the last
+    checkpoint's pretrained_model folder."""
     import subprocess
     import sys
 
@@ -49,6 +52,7 @@ def train_tiny_vip(repo_id: str, root: Path, encoder_dir: Path, out_dir: Path, s
         "--log_freq=1",
         "--wandb.enable=false",
         f"--output_dir={out_dir}",
+        *extra,
     ]
     result = subprocess.run(cmd, capture_output=True, text=True, env=SUBPROCESS_ENV, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]

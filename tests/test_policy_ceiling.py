@@ -5,7 +5,7 @@ import pytest
 import torch
 from conftest import train_tiny_vip
 
-from eval.policy_ceiling import ConditionError, condition_embeddings, evaluate_checkpoint, library_outcomes
+from eval.policy_ceiling import ConditionError, condition_rows, evaluate_checkpoint, library_outcomes
 from eval.translation_precision import library_separability
 
 
@@ -18,33 +18,31 @@ def library():
 
 
 def test_oracle_conditions_use_only_positive_episodes(library):
-    embeddings, positives = library
+    _, positives = library
     rng = np.random.default_rng(0)
-    for vector in condition_embeddings("oracle_k", "t", embeddings, positives, 3, 4, rng):
-        torch.testing.assert_close(vector, torch.tensor([1.0, 0.0]))
-    (one,) = condition_embeddings("oracle_1", "t", embeddings, positives, 3, 1, rng)
-    torch.testing.assert_close(one, torch.tensor([1.0, 0.0]))
-    (mean,) = condition_embeddings("library_mean", "t", embeddings, positives, 3, 4, rng)
-    torch.testing.assert_close(mean, embeddings.mean(0))
+    for rows in condition_rows("oracle_k", "t", positives, 3, 4, rng):
+        assert sorted(rows) == [0, 1, 2]
+    (one,) = condition_rows("oracle_1", "t", positives, 3, 1, rng)
+    assert len(one) == 1 and positives[one].all()
+    (everything,) = condition_rows("library_mean", "t", positives, 3, 4, rng)
+    assert sorted(everything) == list(range(8))
+    for rows in condition_rows("random", "t", positives, 3, 5, rng):
+        assert len(set(rows)) == 3
 
 
-@pytest.mark.parametrize(("p", "expected"), [(0.0, [0.0, 1.0]), (0.5, [0.5, 0.5]), (1.0, [1.0, 0.0])])
-def test_sweep_mixes_positives_at_the_given_precision(library, p, expected):
-    embeddings, positives = library
-    for vector in condition_embeddings(
-        f"sweep_p{p:g}", "t", embeddings, positives, 2, 3, np.random.default_rng(1)
-    ):
-        torch.testing.assert_close(vector, torch.tensor(expected))
+@pytest.mark.parametrize(("p", "n_positive"), [(0.0, 0), (0.5, 1), (1.0, 2)])
+def test_sweep_mixes_positives_at_the_given_precision(library, p, n_positive):
+    _, positives = library
+    for rows in condition_rows(f"sweep_p{p:g}", "t", positives, 2, 3, np.random.default_rng(1)):
+        assert len(rows) == 2 and int(positives[rows].sum()) == n_positive
 
 
 def test_too_few_positives_names_task_library_and_counts(library):
-    embeddings, positives = library
+    _, positives = library
     with pytest.raises(ConditionError, match=r"close_drawer.*'lib'.*3 positives and 5 negatives out of 8"):
-        condition_embeddings(
-            "oracle_k", "close_drawer", embeddings, positives, 4, 1, np.random.default_rng(0), "lib"
-        )
+        condition_rows("oracle_k", "close_drawer", positives, 4, 1, np.random.default_rng(0), "lib")
     with pytest.raises(ConditionError, match="negative"):
-        condition_embeddings("sweep_p0", "t", embeddings, positives, 6, 1, np.random.default_rng(0))
+        condition_rows("sweep_p0", "t", positives, 6, 1, np.random.default_rng(0))
 
 
 def test_library_separability_counts_same_task_neighbours(library):
@@ -104,3 +102,40 @@ def test_a_dataset_other_than_the_checkpoints_is_refused(tabletop_checkpoint, tm
     with pytest.raises(ValueError, match="holds 8 episodes .* labels 3"):
         library_outcomes(other, torch.arange(8))
     assert library_outcomes(play, torch.arange(8))["close_drawer"].shape == (8,)
+
+
+@pytest.fixture(scope="module")
+def key_value_checkpoint(tmp_path_factory, encoder_dir, tabletop_checkpoint):
+    """The same play data, trained with the key/value design and the policy's clock."""
+    _, play = tabletop_checkpoint
+    root = tmp_path_factory.mktemp("key_value")
+    extra = ("--policy.design=key_value", "--policy.time_input=true", "--policy.value_points=5")
+    return train_tiny_vip("local/play", play, encoder_dir, root / "train", steps=2, extra=extra), play
+
+
+def test_key_value_checkpoint_carries_its_values_and_clock(key_value_checkpoint):
+    from lerobot.configs import PreTrainedConfig
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_vip.episode_values import episode_trajectories_from_dataset_root, standardise
+    from lerobot_vip.processor_vip import ViPPromptRetrievalStep
+
+    checkpoint, play = key_value_checkpoint
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    assert config.design == "key_value" and config.fps == 80 and config.episode_horizon == 60
+    pre, _ = make_pre_post_processors(config, pretrained_path=str(checkpoint))
+    step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+    episodes, raw = episode_trajectories_from_dataset_root(play, points=5)
+    assert raw.shape == (8, 5 * 4)  # 5 frames x (end-effector xyz, gripper)
+    torch.testing.assert_close(step.library.values, standardise(raw)[0])
+    assert torch.equal(step.library.episode_index, episodes)
+
+
+def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
+    checkpoint, play = key_value_checkpoint
+    result = evaluate_checkpoint(
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=2, draws=2
+    )
+    (cell,) = result["cells"]
+    assert cell["design"] == "key_value" and cell["value_aggregate"] == "medoid" and cell["time_input"]
+    assert cell["episodes"] == 2 and 0.0 <= cell["success"] <= 1.0

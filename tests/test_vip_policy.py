@@ -151,8 +151,51 @@ def test_inference_embedding_of_wrong_dim_is_rejected():
         ({"prompt_video": "a.mp4", "prompt_set": "b.json"}, "not both"),
         ({"log_std_min": 1.0, "log_std_max": 0.0}, "log_std_min"),
         ({"embedding_dropout": 1.0}, "embedding_dropout"),
+        ({"design": "kv"}, "design='kv'"),
+        ({"value_aggregate": "max"}, "value_aggregate"),
+        ({"value_points": 1}, "value_points"),
     ],
 )
 def test_config_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         make_config(**kwargs)
+
+
+def test_time_input_clock_counts_select_action_calls_since_reset():
+    policy = ViPPolicy(make_config(use_images=False, time_input=True, fps=10, episode_horizon=20))
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+    actions = [policy.select_action(obs) for _ in range(3)]
+    for t, action in enumerate(actions):  # the same as a training batch at that timestamp
+        expected = policy.predict_action_chunk({**obs, "timestamp": torch.full((2,), t / 10)})[:, 0]
+        torch.testing.assert_close(action, expected)
+    assert not torch.allclose(actions[0], actions[2])  # the clock reaches the network
+    policy.reset()
+    torch.testing.assert_close(policy.select_action(obs), actions[0])
+
+
+def test_time_input_needs_the_dataset_clock():
+    with pytest.raises(ValueError, match="time_input=True needs the dataset's fps"):
+        ViPPolicy(make_config(use_images=False, time_input=True))
+    policy = ViPPolicy(make_config(use_images=False, time_input=True, fps=10, episode_horizon=20))
+    batch = make_batch(use_images=False)
+    with pytest.raises(KeyError, match="no 'timestamp'"):
+        policy.forward(batch)
+
+
+def test_key_value_policy_is_conditioned_on_the_value_not_the_embedding():
+    config = make_config(use_images=False, design="key_value", value_points=3)
+    policy = ViPPolicy(config)
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+    with pytest.raises(KeyError, match="observation.episode_value"):
+        policy.predict_action_chunk(obs)
+    value = torch.randn(2, 3 * S)
+    a1 = policy.predict_action_chunk({**obs, "observation.episode_value": value})
+    other_embedding = {
+        **obs,
+        OBS_VIDEO_EMBEDDING: -obs[OBS_VIDEO_EMBEDDING],
+        "observation.episode_value": value,
+    }
+    torch.testing.assert_close(a1, policy.predict_action_chunk(other_embedding))
+    assert not torch.allclose(a1, policy.predict_action_chunk({**obs, "observation.episode_value": -value}))
+    with pytest.raises(ValueError, match="trained on 12-d values"):
+        policy.predict_action_chunk({**obs, "observation.episode_value": torch.zeros(2, 5)})

@@ -1,0 +1,102 @@
+"""Values of the key/value library (issue 9): what the policy is conditioned on, apart from what retrieval matches.
+
+The paper's library uses one vector per robot episode x^r for both jobs: the key that a human prompt is matched
+against and the value the policy is conditioned on are both e^r = f_theta(x^r). The key/value design
+(``--policy.design=key_value``) keeps f_theta(x^r) as the key and conditions the policy on a value
+g_psi(v^r) instead, where
+
+    v^r = the episode's own robot trajectory (``observation.state``: end-effector xyz and gripper in
+          TableTop), resampled to ``points`` evenly spaced frames and flattened: (points * S,)
+
+and g_psi is a small network trained end to end with the policy (``modeling_vip.ViPValueEncoder``), as latent
+plans are learned from play. Zero-shot still holds: v^r is read from the unlabelled play data, and g_psi never
+sees a task label or a human video.
+
+At inference the prompt retrieves the top-k episodes by key; the values of those k are combined by
+``VALUE_AGGREGATES``:
+
+    "medoid": the value of the retrieved episode whose key is nearest the mean of the k keys (one real
+              episode, so always executable; the k neighbours still vote through the mean key);
+    "mean":   the mean of the k values (the paper's aggregate applied to values).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+OBS_EPISODE_VALUE = "observation.episode_value"
+VALUE_AGGREGATES = ("medoid", "mean")
+DESIGNS = ("paper", "key_value")
+
+
+def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
+    """(L, S) frames -> (points, S) at evenly spaced times from the first to the last frame (linear interp.)."""
+    states = np.asarray(states, dtype=np.float32)
+    if states.ndim != 2 or len(states) == 0:
+        raise ValueError(f"An episode trajectory must be (frames, S) with frames >= 1, got {states.shape}.")
+    if points < 2:
+        raise ValueError(f"value_points must be >= 2 (start and end of the episode), got {points}.")
+    src = np.arange(len(states), dtype=np.float64)
+    dst = np.linspace(0.0, len(states) - 1, points)
+    return np.stack([np.interp(dst, src, states[:, j]) for j in range(states.shape[1])], axis=1).astype(
+        np.float32
+    )
+
+
+def episode_trajectories_from_dataset_root(
+    root: str | Path, points: int, key: str = "observation.state"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(Path(root).glob("data/*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"No data parquet files under '{root}/data': not a LeRobotDataset root.")
+    tables = []
+    for file in files:
+        if key not in pq.read_schema(file).names:
+            raise KeyError(
+                f"The dataset at '{root}' has no '{key}' column, which the key/value design reads its values "
+                "from; use --policy.design=paper for a dataset without robot states."
+            )
+        tables.append(pq.read_table(file, columns=["episode_index", "frame_index", key]))
+    table = pa.concat_tables(tables)
+    episodes = table.column("episode_index").to_numpy()
+    frames = table.column("frame_index").to_numpy()
+    states = np.stack(table.column(key).to_numpy(zero_copy_only=False)).astype(np.float32)
+    order = np.lexsort((frames, episodes))
+    episodes, states = episodes[order], states[order]
+    ids, starts = np.unique(episodes, return_index=True)
+    bounds = list(starts[1:]) + [len(episodes)]
+    values = [
+        resample_trajectory(states[a:b], points).reshape(-1) for a, b in zip(starts, bounds, strict=True)
+    ]
+    return torch.from_numpy(ids.astype(np.int64)), torch.from_numpy(np.stack(values))
+
+
+def standardise(values: torch.Tensor, eps: float = 1e-6) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Per-dimension zero mean, unit std over the library: (N, V) -> standardised (N, V), mean (V,), std (V,).
+    The retrieval step owns this normalisation (the values are no dataset feature LeRobot's normaliser knows)."""
+    mean = values.mean(0)
+    std = values.std(0).clamp(min=eps) if len(values) > 1 else torch.ones_like(mean)
+    return (values - mean) / std, mean, std
+
+
+def medoid_row(keys: torch.Tensor, rows: torch.Tensor) -> int:
+    """The row among ``rows`` whose key is most similar (dot product of the given, already normalised keys) to
+    the mean of their keys. keys: (N, D); rows: (k,) -> one row index."""
+    chosen = keys.index_select(0, rows)  # (k, D)
+    return int(rows[int(torch.argmax(chosen @ chosen.mean(0)))])
+
+
+def aggregate_values(values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str) -> torch.Tensor:
+    """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,)."""
+    if how == "medoid":
+        return values[medoid_row(keys, rows)].clone()
+    if how == "mean":
+        return values.index_select(0, rows).mean(0)
+    raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")

@@ -1,0 +1,53 @@
+"""episode_values: the key/value library's values v^r and how k retrieved values combine."""
+
+import numpy as np
+import pytest
+import torch
+
+from lerobot_vip.embedding_library import EmbeddingLibrary
+from lerobot_vip.episode_values import aggregate_values, medoid_row, resample_trajectory, standardise
+
+
+def test_resampling_keeps_first_and_last_frame_and_interpolates():
+    states = np.stack([np.arange(11, dtype=np.float32), np.zeros(11, dtype=np.float32)], axis=1)  # (11, 2)
+    out = resample_trajectory(states, 3)
+    np.testing.assert_allclose(out, [[0, 0], [5, 0], [10, 0]])
+    np.testing.assert_allclose(resample_trajectory(states[:1], 2), [[0, 0], [0, 0]])  # one frame: repeated
+    with pytest.raises(ValueError, match="value_points must be >= 2"):
+        resample_trajectory(states, 1)
+
+
+def test_medoid_is_the_retrieved_episode_nearest_the_mean_key():
+    keys = torch.tensor([[1.0, 0.0], [0.8, 0.6], [0.6, 0.8], [0.0, 1.0]])  # unit norm
+    assert medoid_row(keys, torch.tensor([0, 1, 2])) == 1
+    assert medoid_row(keys, torch.tensor([3, 2])) in (2, 3)
+    values = torch.arange(8.0).reshape(4, 2)
+    torch.testing.assert_close(aggregate_values(values, keys, torch.tensor([0, 1, 2]), "medoid"), values[1])
+    torch.testing.assert_close(
+        aggregate_values(values, keys, torch.tensor([0, 2]), "mean"), values[[0, 2]].mean(0)
+    )
+    with pytest.raises(ValueError, match="value_aggregate='max'"):
+        aggregate_values(values, keys, torch.tensor([0]), "max")
+
+
+def test_library_hands_over_mean_key_and_aggregated_value():
+    embeddings = torch.tensor([[2.0, 0.0], [1.6, 1.2], [0.0, 3.0]])
+    values, _, _ = standardise(torch.tensor([[0.0], [1.0], [5.0]]))
+    library = EmbeddingLibrary(embeddings, torch.tensor([10, 11, 12]), values=values)
+    embedding, value = library.conditioning(torch.tensor([0, 1]), "medoid")
+    torch.testing.assert_close(embedding, embeddings[:2].mean(0))
+    assert value.item() in (values[0].item(), values[1].item())
+    assert torch.equal(library.rows_of_episodes(torch.tensor([12, 10])), torch.tensor([2, 0]))
+    with pytest.raises(KeyError, match=r"Episodes \[13\] are not in the embedding library"):
+        library.rows_of_episodes(torch.tensor([13]))
+    assert EmbeddingLibrary(embeddings).conditioning(torch.tensor([0]))[1] is None  # the paper's library
+    with pytest.raises(ValueError, match="one row per embedding"):
+        EmbeddingLibrary(embeddings, values=torch.zeros(2, 1))
+
+
+def test_standardise_gives_zero_mean_unit_std():
+    values = torch.randn(50, 4) * 3 + 7
+    z, mean, std = standardise(values)
+    torch.testing.assert_close(z.mean(0), torch.zeros(4), atol=1e-5, rtol=0)
+    torch.testing.assert_close(z.std(0), torch.ones(4), atol=1e-5, rtol=0)
+    torch.testing.assert_close(z * std + mean, values)
