@@ -44,6 +44,7 @@ from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import ProcessorStep
 
 from eval.translation_precision import library_separability
+from lerobot_vip.episode_values import VALUE_AGGREGATES
 
 PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
@@ -164,6 +165,7 @@ def evaluate_checkpoint(
     draw_seed: int = 0,
     k: int | None = None,
     n_envs: int = 1,
+    value_aggregate: str | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot.configs import PreTrainedConfig
@@ -182,6 +184,8 @@ def evaluate_checkpoint(
     config = PreTrainedConfig.from_pretrained(checkpoint)
     config.pretrained_path = checkpoint
     config.device = "cpu"
+    if value_aggregate is not None:  # reaches the saved preprocessor like a CLI override of lerobot-eval
+        config.value_aggregate = value_aggregate
     policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
     pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
     retrieval_index = next(i for i, s in enumerate(pre.steps) if isinstance(s, ViPPromptRetrievalStep))
@@ -303,6 +307,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--draws", type=int, default=4, help="conditioning vectors per condition")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation seed")
     p.add_argument("--k", type=int, default=None, help="override the checkpoint's knn_k")
+    p.add_argument(
+        "--value-aggregate", choices=VALUE_AGGREGATES, default=None, help="override (key/value design)"
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     if len(args.dataset) not in (1, len(args.checkpoint)):
@@ -314,7 +321,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{ckpt} (variant {args.variant}, {args.episodes} episodes per cell)", flush=True)
         runs.append(
             evaluate_checkpoint(ckpt, ds, args.variant, tuple(args.tasks), conditions, args.episodes, args.draws,
-                                seed=args.seed, k=args.k)
+                                seed=args.seed, k=args.k, value_aggregate=args.value_aggregate)
         )  # fmt: skip
         sep = runs[-1]["separability"]
         print(

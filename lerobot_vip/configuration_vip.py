@@ -71,6 +71,8 @@ class ViPConfig(PreTrainedConfig):
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
         value_aggregate: how the k retrieved values combine: "medoid" (the retrieved episode nearest the
             mean key) or "mean" (key/value design).
+        knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
+            replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
     """
 
     # Inputs / outputs
@@ -116,6 +118,7 @@ class ViPConfig(PreTrainedConfig):
     value_points: int = 13
     value_dim: int = 64
     value_aggregate: str = "medoid"
+    knn_smoothing: float = 0.0
 
     # Training presets
     optimizer_lr: float = 3e-4
@@ -154,6 +157,10 @@ class ViPConfig(PreTrainedConfig):
         if self.value_aggregate not in VALUE_AGGREGATES:
             raise ValueError(
                 f"ViPConfig.value_aggregate={self.value_aggregate!r} is not supported; choose one of {VALUE_AGGREGATES}."
+            )
+        if not 0.0 <= self.knn_smoothing <= 1.0:
+            raise ValueError(
+                f"ViPConfig.knn_smoothing must be a probability in [0, 1], got {self.knn_smoothing}."
             )
         if self.value_points < 2 or self.value_dim < 1:
             raise ValueError(

@@ -163,6 +163,13 @@ class EmbeddingLibrary:
             return self.embeddings.index_select(0, idx).mean(dim=0)
         return torch.stack([self.embeddings.index_select(0, row).mean(dim=0) for row in idx])
 
+    def neighbourhood_means(self, k: int, batch_size: int = 1024) -> torch.Tensor:
+        """(N, D): row i = the mean of the k library entries most similar to entry i (itself included), i.e.
+        what retrieval hands over for a prompt that matches episode i exactly. O(N^2 D) in batches."""
+        return torch.cat(
+            [self.translate(self.embeddings[i : i + batch_size], k) for i in range(0, len(self), batch_size)]
+        )
+
     def with_similarity(self, similarity: str) -> EmbeddingLibrary:
         """The same entries searched with another similarity."""
         return EmbeddingLibrary(self.embeddings, self.episode_index, similarity, self.values)

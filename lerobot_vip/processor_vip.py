@@ -101,6 +101,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             take their settings from the config they are given instead.
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
         value_aggregate: "medoid" or "mean" (``episode_values.VALUE_AGGREGATES``), key/value design only.
+        knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
+            replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         library: D^e (and the values), built from the training dataset; saved as the step's state.
     """
 
@@ -114,14 +116,18 @@ class ViPPromptRetrievalStep(ProcessorStep):
     use_policy_settings: bool = True
     design: str = "paper"
     value_aggregate: str = "medoid"
+    knn_smoothing: float = 0.0
     library: EmbeddingLibrary | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._encoder = None
         self._encoder_loaded_from: str | None = None
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
+        self._neighbourhood_means: torch.Tensor | None = None  # (N, D), for knn_smoothing
         self._policy_settings = dict(_LAST_LOADED_POLICY_SETTINGS) if self.use_policy_settings else {}
         KnnK.parse(self.knn_k)
+        if not 0.0 <= self.knn_smoothing <= 1.0:
+            raise ValueError(f"knn_smoothing must be a probability in [0, 1], got {self.knn_smoothing}.")
         if self.design not in DESIGNS:
             raise ValueError(f"ViPPromptRetrievalStep.design={self.design!r}: choose one of {DESIGNS}.")
         if self.value_aggregate not in VALUE_AGGREGATES:
@@ -144,6 +150,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
             return transition
         if OBS_VIDEO_EMBEDDING in observation:
             transition = _batched_embedding(transition, observation)
+            if self.knn_smoothing > 0 and "episode_index" in (
+                transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
+            ):
+                transition = self._smoothed_training_embeddings(transition)
             if self.design == "key_value" and OBS_EPISODE_VALUE not in observation:
                 transition = self._with_own_episode_values(transition)
             return transition
@@ -204,6 +214,23 @@ class ViPPromptRetrievalStep(ProcessorStep):
             return {OBS_VIDEO_EMBEDDING: embedding, OBS_EPISODE_VALUE: value}
         return {OBS_VIDEO_EMBEDDING: embedding}
 
+    def _smoothed_training_embeddings(self, transition: EnvTransition) -> EnvTransition:
+        """knn_smoothing: each sample's e^r, with probability knn_smoothing, becomes the mean of its episode's k
+        nearest library neighbours (k = knn_k on the library)."""
+        library = self._require_library(self.similarity)
+        if self._neighbourhood_means is None:
+            k = KnnK.parse(self.knn_k).resolve(len(library))
+            self._neighbourhood_means = library.neighbourhood_means(k)
+        observation = dict(transition[TransitionKey.OBSERVATION])
+        embedding = observation[OBS_VIDEO_EMBEDDING]  # (B, D)
+        rows = library.rows_of_episodes(
+            torch.as_tensor(transition[TransitionKey.COMPLEMENTARY_DATA]["episode_index"])
+        )
+        smoothed = self._neighbourhood_means.index_select(0, rows).to(embedding.device, embedding.dtype)
+        replace = torch.rand(len(rows), device=embedding.device) < self.knn_smoothing  # (B,)
+        observation[OBS_VIDEO_EMBEDDING] = torch.where(replace[:, None], smoothed, embedding)
+        return {**transition, TransitionKey.OBSERVATION: observation}
+
     def _with_own_episode_values(self, transition: EnvTransition) -> EnvTransition:
         """Training batches of the key/value design: each sample's own episode value v^r, by ``episode_index``."""
         complementary = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
@@ -236,6 +263,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "use_policy_settings": self.use_policy_settings,
             "design": self.design,
             "value_aggregate": self.value_aggregate,
+            "knn_smoothing": self.knn_smoothing,
         }
 
     def state_dict(self) -> dict[str, torch.Tensor]:
@@ -404,6 +432,7 @@ def make_vip_pre_post_processors(
         prompt_index=config.prompt_index,
         design=config.design,
         value_aggregate=config.value_aggregate,
+        knn_smoothing=config.knn_smoothing,
         library=library,
     )
     retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint

@@ -256,3 +256,54 @@ def test_each_loaded_checkpoint_keeps_its_own_retrieval_settings(
         dataset_meta=tiny_dataset.meta,
     )
     assert fresh.steps[2].settings()["knn_k"] == "2" and fresh.steps[2].settings()["prompt_video"] is None
+
+
+def _training_batch(library, episodes):
+    from lerobot.lerobot_types import TransitionKey
+
+    rows = library.rows_of_episodes(torch.tensor(episodes))
+    return {
+        TransitionKey.OBSERVATION: {
+            **observation(len(episodes)),
+            OBS_VIDEO_EMBEDDING: library.embeddings[rows],
+        },
+        TransitionKey.COMPLEMENTARY_DATA: {"episode_index": torch.tensor(episodes)},
+    }
+
+
+def test_knn_smoothing_trains_on_what_retrieval_hands_over(library, encoder_dir):
+    from lerobot.lerobot_types import TransitionKey
+
+    episodes = [int(e) for e in library.episode_index[:3]]
+    batch = _training_batch(library, episodes)
+    own = batch[TransitionKey.OBSERVATION][OBS_VIDEO_EMBEDDING]
+    smoothed = make_step(library, encoder_dir, knn_smoothing=1.0)(batch)[TransitionKey.OBSERVATION]
+    for row, episode_embedding in zip(smoothed[OBS_VIDEO_EMBEDDING], own, strict=True):
+        torch.testing.assert_close(
+            row, library.translate(episode_embedding, 2)
+        )  # its 2 nearest, itself included
+    kept = make_step(library, encoder_dir, knn_smoothing=0.0)(batch)[TransitionKey.OBSERVATION]
+    assert kept[OBS_VIDEO_EMBEDDING] is own
+    oracle = run(
+        make_step(library, encoder_dir, knn_smoothing=1.0), {**observation(3), OBS_VIDEO_EMBEDDING: own}
+    )
+    assert oracle[OBS_VIDEO_EMBEDDING] is own  # no episode_index: an evaluation batch, never smoothed
+    with pytest.raises(ValueError, match="knn_smoothing must be a probability"):
+        make_step(library, encoder_dir, knn_smoothing=1.5)
+
+
+def test_key_value_training_batches_get_their_own_episode_value(library, encoder_dir):
+    from lerobot.lerobot_types import TransitionKey
+
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+
+    values = torch.arange(len(library) * 2, dtype=torch.float32).reshape(len(library), 2)
+    kv_library = EmbeddingLibrary(library.embeddings, library.episode_index, values=values)
+    step = make_step(kv_library, encoder_dir, design="key_value")
+    episodes = [int(library.episode_index[2]), int(library.episode_index[0])]
+    out = step(_training_batch(kv_library, episodes))[TransitionKey.OBSERVATION]
+    torch.testing.assert_close(out[OBS_EPISODE_VALUE], values[[2, 0]])
+    with pytest.raises(KeyError, match="episode_index"):
+        run(step, {**observation(1), OBS_VIDEO_EMBEDDING: library.embeddings[:1]})
+    with pytest.raises(ValueError, match="holds no values"):
+        make_step(library, encoder_dir, design="key_value").conditioning_for_rows(torch.tensor([0]))
