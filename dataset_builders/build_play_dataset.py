@@ -7,7 +7,8 @@ Each episode i runs with seed ``--seed + i`` (env reset and behaviour): random k
 default (no task, no label), or a scripted expert. Generation runs on ``--workers`` processes and
 writes each finished episode to ``<out>.staging/`` atomically; a killed build rerun with the same
 command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
-the staging folder at the end. An existing output is never overwritten.
+the staging folder at the end, by ``--workers`` writer processes on contiguous shards merged with
+LeRobot's ``aggregate_datasets``. An existing output is never overwritten.
 
 The dataset carries no task label. Which tasks each episode happened to achieve (by the simulator's
 success tests) is written beside it, in ``meta/vip_episode_outcomes.json``, for evaluation only
@@ -119,23 +120,13 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
     )
 
 
-def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
-    """Write the LeRobotDataset from the staged episodes (and their embeddings with --encoder)."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
+def _features(image_size: int, videos: bool, embedding_dim: int | None) -> dict:
     from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
-    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
 
-    encoder = None
-    if args.encoder:
-        from lerobot_vip.encoders import load_video_encoder
-
-        encoder = load_video_encoder(args.encoder)
-    s = args.image_size
     features = {
         "observation.image": {
-            "dtype": "video" if args.videos else "image",
-            "shape": (s, s, 3),
+            "dtype": "video" if videos else "image",
+            "shape": (image_size, image_size, 3),
             "names": ["height", "width", "channels"],
         },
         "observation.state": {
@@ -146,37 +137,99 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
         "observation.environment_state": {"dtype": "float32", "shape": (9,), "names": None},
         "action": {"dtype": "float32", "shape": (4,), "names": ["dx", "dy", "dz", "gripper"]},
     }
-    if encoder is not None:
-        features[OBS_VIDEO_EMBEDDING] = {"dtype": "float32", "shape": (encoder.embedding_dim,), "names": None}
+    if embedding_dim is not None:
+        features[OBS_VIDEO_EMBEDDING] = {"dtype": "float32", "shape": (embedding_dim,), "names": None}
+    return features
+
+
+def _write_dataset(job: tuple) -> list[dict]:
+    """Write staged episodes ``files`` as one LeRobotDataset at ``root``; returns their outcomes, numbered from
+    ``first_index`` (a shard's position in the whole build). Runs in the main process or a shard worker."""
+    root, files, repo_id, encoder_path, behaviour, image_size, videos, first_index, position = job
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    encoder = None
+    if encoder_path:
+        from lerobot_vip.encoders import load_video_encoder
+
+        encoder = load_video_encoder(encoder_path)
+    features = _features(image_size, videos, encoder.embedding_dim if encoder is not None else None)
     fps = int(TableTopEnv.metadata["render_fps"])
-    partial = out.with_name(out.name + ".assembling")
-    if partial.exists():
-        shutil.rmtree(partial)  # an interrupted assembly: rebuilt from the staged episodes
     dataset = LeRobotDataset.create(
-        args.repo_id, fps=fps, features=features, root=partial, robot_type="vx300s", use_videos=args.videos
+        repo_id, fps=fps, features=features, root=root, robot_type="vx300s", use_videos=videos
     )
+    task = "random play" if behaviour == "random" else "scripted demonstration"
     outcomes = []
-    files = sorted(staging.glob("episode_*.npz"))
-    for index, file in enumerate(tqdm(files, desc="writing dataset", unit="ep")):
+    desc = "writing dataset" if position is None else f"writing shard {position}"
+    for offset, file in enumerate(tqdm(files, desc=desc, unit="ep", position=position or 0)):
         ep = np.load(file)
         frames = ep["frames"]
-        embedding = encoder.encode(frames, source=file.name) if encoder is not None else None
+        embedding = encoder.encode(frames, source=Path(file).name) if encoder is not None else None
         for t in range(len(frames)):
             frame = {
                 "observation.image": frames[t],
                 "observation.state": ep["agent_pos"][t],
                 "observation.environment_state": ep["environment_state"][t],
                 "action": ep["actions"][t],
-                "task": "random play" if args.behaviour == "random" else "scripted demonstration",
+                "task": task,
             }
             if embedding is not None:
                 frame[OBS_VIDEO_EMBEDDING] = embedding
             dataset.add_frame(frame)
         dataset.save_episode()
         outcomes.append(
-            {"episode_index": index, "seed": int(ep["seed"]), "success": json.loads(str(ep["success"]))}
+            {
+                "episode_index": first_index + offset,
+                "seed": int(ep["seed"]),
+                "success": json.loads(str(ep["success"])),
+            }
         )
     dataset.finalize()
+    return outcomes
+
+
+def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
+    """Write the LeRobotDataset from the staged episodes (and their embeddings with --encoder).
+
+    With ``--workers`` W > 1 the staged episodes are split into W contiguous shards, each written as its own
+    LeRobotDataset by one process, then merged in order with LeRobot's ``aggregate_datasets`` (the way LeRobot
+    ports large datasets): LeRobot's per-episode writing (image embedding, episode statistics) is
+    single-threaded, so this is what uses both cores. The merged dataset equals a one-process build."""
+    partial = out.with_name(out.name + ".assembling")
+    if partial.exists():
+        shutil.rmtree(partial)  # an interrupted assembly: rebuilt from the staged episodes
+    files = [str(f) for f in sorted(staging.glob("episode_*.npz"))]
+    shards = max(1, min(args.workers, len(files) // 8))  # tiny builds: one process (start-up costs more)
+    common = (args.repo_id, args.encoder, args.behaviour, args.image_size, args.videos)
+    start = time.perf_counter()
+    if shards == 1:
+        outcomes = _write_dataset((partial, files, *common, 0, None))
+    else:
+        bounds = np.linspace(0, len(files), shards + 1).astype(int)
+        parts = partial.with_name(partial.name + ".shards")
+        if parts.exists():
+            shutil.rmtree(parts)
+        jobs = [
+            (parts / f"shard_{i}", files[a:b], f"{args.repo_id}_shard_{i}", *common[1:], int(a), i)
+            for i, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True))
+        ]
+        with mp.get_context("spawn").Pool(shards) as pool:
+            outcomes = [o for shard in pool.map(_write_dataset, jobs) for o in shard]
+        from lerobot.datasets.aggregate import aggregate_datasets
+
+        aggregate_datasets(
+            repo_ids=[job[2] for job in jobs], aggr_repo_id=args.repo_id, roots=[job[0] for job in jobs],
+            aggr_root=partial,
+        )  # fmt: skip
+        shutil.rmtree(parts)
+    elapsed = time.perf_counter() - start
+    print(
+        f"wrote the LeRobotDataset in {elapsed:.1f} s ({len(files) / elapsed:.2f} episodes/s, {shards} writer process(es))"
+    )
     meta = {
         "note": "Evaluation-only labels (simulator success tests); ViP training never reads this file.",
         "variant": args.variant,

@@ -1,5 +1,6 @@
 """dataset_builders.build_play_dataset: TableTop play episodes -> LeRobotDataset, resumable, label-free."""
 
+import argparse
 import json
 
 import numpy as np
@@ -95,3 +96,30 @@ def test_resume_with_other_settings_is_refused(tmp_path):
 def test_bad_behaviour_is_rejected(tmp_path):
     with pytest.raises(ValueError, match="expert:<task>"):
         main(["--out", str(tmp_path / "x"), *ARGS, "--behaviour", "teleop"])
+
+
+def test_sharded_writers_merge_into_the_one_process_dataset(tmp_path, encoder_dir):
+    """--workers 2 writes two contiguous shards and merges them with LeRobot's aggregate_datasets: the same
+    frames, embeddings, indices and outcomes as one writer."""
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dataset_builders.build_play_dataset import assemble_dataset, stage_episodes
+
+    args = argparse.Namespace(
+        variant=1, episodes=16, seed=7, image_size=32, behaviour="random", workers=1, repo_id="local/play",
+        encoder=str(encoder_dir), videos=False,
+    )  # fmt: skip
+    staging = tmp_path / "play.staging"
+    stage_episodes(args, staging)
+    one = assemble_dataset(args, staging, tmp_path / "one")
+    args.workers = 2
+    two = assemble_dataset(args, staging, tmp_path / "two")
+    assert one["episodes"] == two["episodes"] and not (tmp_path / "two.assembling.shards").exists()
+    a, b = (LeRobotDataset("local/play", root=tmp_path / name) for name in ("one", "two"))
+    assert (a.num_episodes, len(a)) == (b.num_episodes, len(b)) == (16, 16 * 60)
+    for i in (0, 479, 480, 959):  # both sides of the shard boundary
+        x, y = a[i], b[i]
+        for key in ("observation.image", "observation.state", "action", "observation.video_embedding",
+                    "episode_index", "frame_index", "index"):  # fmt: skip
+            assert torch.equal(x[key], y[key]), (i, key)
