@@ -1,0 +1,141 @@
+"""How often a play episode that did a task does it again when replayed under another reset (issue 9).
+
+    python -m eval.replay_ceiling --dataset outputs/ceiling/play1000 --episodes 40 --json out.json
+
+A policy conditioned on one retrieved episode can at best redo that episode. TableTop resets jitter the start
+pose (+-2 cm), the mug (+-1.5 cm), the drawer and the faucet, so an episode that grazed the mug may miss it
+the next time. For each task this replays up to ``--episodes`` library episodes that did it, each under the
+evaluation seed ``--seed + i`` (the seeds ``eval.policy_ceiling`` uses), two ways:
+
+- ``open_loop``: the recorded actions, step by step;
+- ``keypoints``: DVD's closed-loop play behaviour re-aimed at the episode's own keypoints (where each
+  20-step segment ended, read from ``observation.state``) and gripper commands, so the start jitter does not
+  carry through the whole episode.
+
+Success is the simulator's test, as in every other table. The rates bound ViP (Oracle, 1) for any policy that
+reproduces the episode it is handed; beating them takes a policy that reacts to the objects.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
+
+
+def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
+    """episode_index -> {"actions" (T, 4), "state" (T, 4)} from a play dataset's parquet files."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    files = sorted(Path(dataset).glob("data/*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(f"No data parquet files under '{dataset}/data': not a LeRobotDataset root.")
+    table = pa.concat_tables(
+        [
+            pq.read_table(f, columns=["episode_index", "frame_index", "action", "observation.state"])
+            for f in files
+        ]
+    )
+    episodes = table.column("episode_index").to_numpy()
+    order = np.lexsort((table.column("frame_index").to_numpy(), episodes))
+    actions = np.stack(table.column("action").to_numpy(zero_copy_only=False))[order]
+    states = np.stack(table.column("observation.state").to_numpy(zero_copy_only=False))[order]
+    episodes = episodes[order]
+    return {
+        int(e): {"actions": actions[episodes == e], "state": states[episodes == e]}
+        for e in np.unique(episodes)
+    }
+
+
+def replay(env, episode: dict[str, np.ndarray], seed: int, mode: str, segment_length: int = 20) -> bool:
+    """Replay one recorded episode under ``seed``; True if the env's task succeeded."""
+    from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay
+    from lerobot_vip.envs.tabletop.tabletop_env import ACTION_SCALE
+
+    actions, state = episode["actions"], episode["state"]
+    obs, _ = env.reset(seed=seed)
+    if mode == "open_loop":
+        steps = iter(actions)
+        policy = lambda _obs: next(steps)  # noqa: E731
+    elif mode == "keypoints":
+        n = len(actions) // segment_length
+        ends = [state[(i + 1) * segment_length, :3] for i in range(n - 1)]
+        ends.append(state[-1, :3] + actions[-1, :3] * ACTION_SCALE)  # where the last segment's target ended
+        policy = RandomKeypointPlay(n_keypoints=n, segment_length=segment_length)
+        policy.reset(env, np.random.default_rng(0))
+        policy.keypoints = np.stack(ends)
+        policy.gripper = actions[::segment_length, 3][:n]
+    else:
+        raise ValueError(f"mode={mode!r}: use 'open_loop' or 'keypoints'.")
+    info = {}
+    for _ in range(len(actions)):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            break
+    return bool(info.get("is_success"))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--dataset", type=Path, required=True, help="a play dataset from build_play_dataset")
+    p.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
+    p.add_argument("--episodes", type=int, default=40, help="positives replayed per task")
+    p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+
+    from dataset_builders.build_play_dataset import load_episode_outcomes
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    outcomes = load_episode_outcomes(args.dataset)
+    recorded = load_episodes(args.dataset)
+    cells = []
+    for task in args.tasks:
+        positives = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]][: args.episodes]
+        if not positives:
+            sys.exit(f"No episode of '{args.dataset}' does {task}: nothing to replay.")
+        env = TableTopEnv(task=task, variant=outcomes["variant"], obs_type="state")
+        for mode in ("open_loop", "keypoints"):
+            wins = [
+                replay(env, recorded[e], args.seed + i, mode)
+                for i, e in enumerate(tqdm(positives, desc=f"{task} {mode}", unit="ep", leave=False))
+            ]
+            rate = float(np.mean(wins))
+            se = float(np.sqrt(rate * (1 - rate) / len(wins)))
+            cells.append(
+                {"task": task, "mode": mode, "success": rate, "binomial_se": se, "episodes": len(wins)}
+            )
+            print(
+                f"{task:<18} {mode:<10} {100 * rate:5.1f}% (se {100 * se:.1f}, {len(wins)} positives replayed)"
+            )
+        env.close()
+    if args.json:
+        import mujoco
+
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(
+            json.dumps(
+                {
+                    "command": "python -m eval.replay_ceiling "
+                    + " ".join(sys.argv[1:] if argv is None else argv),
+                    "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__},
+                    "dataset": str(args.dataset),
+                    "variant": outcomes["variant"],
+                    "eval_seeds": f"{args.seed}..{args.seed + args.episodes - 1}",
+                    "cells": cells,
+                },
+                indent=1,
+            )
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""eval.replay_ceiling: replaying a recorded play episode under its own seed redoes exactly what it did."""
+
+import pytest
+
+from dataset_builders.build_play_dataset import load_episode_outcomes, main
+from eval.replay_ceiling import load_episodes, replay
+
+
+@pytest.fixture(scope="module")
+def play(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "play"
+    main(["--out", str(out), "--episodes", "3", "--workers", "1", "--image-size", "32", "--seed", "11"])
+    return out
+
+
+@pytest.mark.parametrize("task", ["close_drawer", "turn_faucet_left", "push_cup_left"])
+def test_open_loop_replay_under_the_recorded_seed_reproduces_the_outcome(play, task):
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    outcomes = load_episode_outcomes(play)["episodes"]
+    recorded = load_episodes(play)
+    assert sorted(recorded) == [0, 1, 2] and recorded[0]["actions"].shape == (60, 4)
+    env = TableTopEnv(task=task, obs_type="state")
+    for o in outcomes:
+        assert replay(env, recorded[o["episode_index"]], o["seed"], "open_loop") == o["success"][task]
+    assert isinstance(replay(env, recorded[0], 123, "keypoints"), bool)
+    with pytest.raises(ValueError, match="open_loop"):
+        replay(env, recorded[0], 0, "teleport")
