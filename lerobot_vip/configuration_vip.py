@@ -67,7 +67,11 @@ class ViPConfig(PreTrainedConfig):
         design: "paper" (the policy is conditioned on e^r, the library's keys) or "key_value" (retrieval
             matches keys e^r, the policy is conditioned on g_psi(v^r), a code of the retrieved episodes' own
             robot trajectory learned with the policy; ``lerobot_vip/episode_values.py``).
-        value_points: frames of the episode's ``observation.state`` trajectory in v^r (key/value design).
+        value_key: the per-frame dataset feature whose trajectory is v^r (key/value design): the robot's own
+            ``observation.state`` (default), or ``observation.environment_state``, the simulator's object
+            poses: a privileged value (no real robot has it) that serves as an upper reference only.
+        value_points: frames of the episode's ``value_key`` trajectory in v^r (key/value design; 2 = first
+            and last frame, i.e. what changed).
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
         value_aggregate: how the k retrieved values combine: "medoid" (the retrieved episode nearest the
             mean key) or "mean" (key/value design).
@@ -115,6 +119,7 @@ class ViPConfig(PreTrainedConfig):
 
     # Library design (issue 9)
     design: str = "paper"
+    value_key: str = OBS_STATE
     value_points: int = 13
     value_dim: int = 64
     value_aggregate: str = "medoid"
@@ -230,10 +235,10 @@ class ViPConfig(PreTrainedConfig):
                 "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
                 "'observation.environment_state' with use_env_state=True) in the dataset."
             )
-        if self.design == "key_value" and OBS_STATE not in features:
+        if self.design == "key_value" and self.value_key not in features:
             raise ValueError(
-                "ViPConfig.design='key_value' reads each episode's value from its 'observation.state' trajectory, "
-                f"which the dataset does not provide ({sorted(features)}); use --policy.design=paper."
+                f"ViPConfig.design='key_value' reads each episode's value from its '{self.value_key}' trajectory "
+                f"(--policy.value_key), which the dataset does not provide ({sorted(features)})."
             )
         if self.output_features and ACTION not in self.output_features:
             raise ValueError(f"The ViP policy predicts '{ACTION}', which the dataset does not provide.")
@@ -252,8 +257,8 @@ class ViPConfig(PreTrainedConfig):
         return keys
 
     def value_input_dim(self) -> int:
-        """V = value_points x S, the raw value v^r of the key/value design."""
-        return self.value_points * int(self.input_features[OBS_STATE].shape[-1])
+        """V = value_points x the size of ``value_key``, the raw value v^r of the key/value design."""
+        return self.value_points * int(self.input_features[self.value_key].shape[-1])
 
     def state_input_dim(self) -> int:
         return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys) + int(self.time_input)

@@ -7,6 +7,8 @@ g_psi(v^r) instead, where
 
     v^r = the episode's own robot trajectory (``observation.state``: end-effector xyz and gripper in
           TableTop), resampled to ``points`` evenly spaced frames and flattened: (points * S,)
+          (``--policy.value_key`` may name another per-frame feature; ``observation.environment_state``,
+          the simulator's object poses, is privileged and serves only as an upper reference)
 
 and g_psi is a small network trained end to end with the policy (``modeling_vip.ViPValueEncoder``), as latent
 plans are learned from play. Zero-shot still holds: v^r is read from the unlabelled play data, and g_psi never

@@ -223,7 +223,7 @@ class ViPModel(nn.Module):
         if value.shape[-1] != self.value_encoder.in_dim:
             raise ValueError(
                 f"'{OBS_EPISODE_VALUE}' has dimension {value.shape[-1]} but this policy was trained on "
-                f"{self.value_encoder.in_dim}-d values (value_points x state size)."
+                f"{self.value_encoder.in_dim}-d values (value_points x the size of value_key)."
             )
         return self.value_encoder(value)
 

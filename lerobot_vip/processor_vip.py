@@ -380,7 +380,7 @@ def _batch_size(observation: dict[str, Any]) -> int:
 
 
 def build_library_from_dataset_meta(
-    dataset_meta: Any, similarity: str = "cosine", value_points: int | None = None
+    dataset_meta: Any, similarity: str = "cosine", value_points: int | None = None, value_key: str = OBS_STATE
 ) -> EmbeddingLibrary:
     """D^e from a LeRobotDatasetMetadata (its local root holds the data files); with ``value_points`` also the
     key/value design's standardised values v^r (``episode_values.py``), aligned row by row."""
@@ -394,7 +394,7 @@ def build_library_from_dataset_meta(
     )
     if value_points is None:
         return library
-    episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points)
+    episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points, value_key)
     if not torch.equal(episodes, library.episode_index):
         raise ValueError(
             f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state columns'; "
@@ -420,7 +420,9 @@ def make_vip_pre_post_processors(
     library = None
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
-        library = build_library_from_dataset_meta(dataset_meta, config.similarity, value_points)
+        library = build_library_from_dataset_meta(
+            dataset_meta, config.similarity, value_points, config.value_key
+        )
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,

@@ -199,3 +199,8 @@ def test_key_value_policy_is_conditioned_on_the_value_not_the_embedding():
     assert not torch.allclose(a1, policy.predict_action_chunk({**obs, "observation.episode_value": -value}))
     with pytest.raises(ValueError, match="trained on 12-d values"):
         policy.predict_action_chunk({**obs, "observation.episode_value": torch.zeros(2, 5)})
+
+
+def test_key_value_value_key_must_be_a_dataset_feature():
+    with pytest.raises(ValueError, match="'observation.environment_state' trajectory"):
+        ViPPolicy(make_config(use_images=False, design="key_value", value_key="observation.environment_state"))
