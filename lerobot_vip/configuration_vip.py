@@ -43,6 +43,8 @@ class ViPConfig(PreTrainedConfig):
             simulator state; off by default so results stay comparable to image-based ViP).
         image_channels: channels of the convolutional image encoder's layers (stride 2 in all but the last).
         image_feature_dim: size of each camera's feature after the image encoder.
+        image_shift: training-time random-shift augmentation (DrQ): images are padded by this many pixels
+            (edge replicated) and randomly cropped back; 0 turns it off.
         hidden_dim / n_hidden_layers: the MLP trunk over [image features, state, embedding].
         embedding_dropout: dropout on the video embedding during training (robustness to translated
             embeddings, which are means of k neighbours and so lie off the training points).
@@ -98,6 +100,7 @@ class ViPConfig(PreTrainedConfig):
     use_env_state: bool = False
     image_channels: tuple[int, ...] = (16, 32, 32, 32)
     image_feature_dim: int = 64
+    image_shift: int = 0
     hidden_dim: int = 256
     n_hidden_layers: int = 3
     embedding_dropout: float = 0.0
@@ -171,6 +174,8 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
             )
+        if self.image_shift < 0:
+            raise ValueError(f"ViPConfig.image_shift must be >= 0 pixels, got {self.image_shift}.")
         if len(self.image_channels) == 0:
             raise ValueError("ViPConfig.image_channels must list at least one layer width.")
 

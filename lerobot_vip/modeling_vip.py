@@ -201,7 +201,10 @@ class ViPModel(nn.Module):
         if self.config.time_input:
             parts.append(self._phase(batch))
         for key in self.image_keys:
-            parts.append(self.image_encoders[key.replace(".", "_")](self._last_step(batch[key], image=True)))
+            images = self._last_step(batch[key], image=True)
+            if self.training and self.config.image_shift > 0:
+                images = random_shift(images, self.config.image_shift)
+            parts.append(self.image_encoders[key.replace(".", "_")](images))
         parts.append(self.embedding_dropout(conditioning))
         h = self.trunk(torch.cat(parts, dim=-1))
         b = h.shape[0]
@@ -261,6 +264,19 @@ class ViPModel(nn.Module):
         if (image and x.ndim == 5) or (not image and x.ndim == 3):
             return x[:, -1]
         return x
+
+
+def random_shift(images: Tensor, pad: int) -> Tensor:
+    """DrQ's augmentation: (B, C, H, W) padded by ``pad`` pixels (edge replicated), each image cropped back
+    to H x W at its own random offset in [0, 2 pad]."""
+    b, _, h, w = images.shape
+    padded = nn.functional.pad(images, (pad, pad, pad, pad), mode="replicate")
+    dy = torch.randint(0, 2 * pad + 1, (b,), device=images.device)
+    dx = torch.randint(0, 2 * pad + 1, (b,), device=images.device)
+    rows = (dy[:, None] + torch.arange(h, device=images.device)[None])[:, None, :, None]  # (B, 1, H, 1)
+    cols = (dx[:, None] + torch.arange(w, device=images.device)[None])[:, None, None, :]  # (B, 1, 1, W)
+    batch_index = torch.arange(b, device=images.device)[:, None, None, None]
+    return padded.permute(0, 2, 3, 1)[batch_index, rows, cols].squeeze(1).permute(0, 3, 1, 2)
 
 
 def gaussian_nll(target: Tensor, mean: Tensor, log_std: Tensor) -> Tensor:

@@ -203,4 +203,20 @@ def test_key_value_policy_is_conditioned_on_the_value_not_the_embedding():
 
 def test_key_value_value_key_must_be_a_dataset_feature():
     with pytest.raises(ValueError, match="'observation.environment_state' trajectory"):
-        ViPPolicy(make_config(use_images=False, design="key_value", value_key="observation.environment_state"))
+        ViPPolicy(
+            make_config(use_images=False, design="key_value", value_key="observation.environment_state")
+        )
+
+
+def test_random_shift_crops_a_padded_copy_at_each_images_own_offset():
+    from lerobot_vip.modeling_vip import random_shift
+
+    torch.manual_seed(0)
+    images = torch.rand(6, 3, 10, 12)
+    shifted = random_shift(images, 2)
+    assert shifted.shape == images.shape
+    padded = torch.nn.functional.pad(images, (2, 2, 2, 2), mode="replicate")
+    for i in range(6):  # every output is some 10 x 12 window of its own padded image
+        windows = [padded[i, :, y : y + 10, x : x + 12] for y in range(5) for x in range(5)]
+        assert any(torch.equal(shifted[i], win) for win in windows)
+    assert not torch.equal(shifted, images)  # 6 images, 25 offsets each: not all at the centre
