@@ -6,7 +6,7 @@ export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
 
-.PHONY: venv test test-slow demo lint lock bench bench-env images clean
+.PHONY: venv test test-slow demo lint lock bench bench-env bench-play images clean
 
 $(VENV)/.complete: requirements.lock pyproject.toml scripts/setup_venv.sh
 	./scripts/setup_venv.sh
@@ -27,6 +27,9 @@ bench: venv
 
 bench-env: venv
 	$(PY) -m eval.bench_tabletop
+
+bench-play: venv
+	$(PY) -m eval.bench_play_builder
 
 images: venv
 	$(PY) -m eval.render_variants
