@@ -1,7 +1,10 @@
 """The policy ceiling (issue 9): how well ViP acts when it is handed embeddings of episodes that do the task.
 
     python -m eval.policy_ceiling --checkpoint outputs/demo/train/checkpoints/last/pretrained_model \
-        --dataset outputs/demo/play --variant 1 --episodes 20 --json outputs/policy_ceiling.json
+        --dataset outputs/demo/play --episodes 20 --json outputs/policy_ceiling.json
+
+Several checkpoints (training seeds, or variants: each is evaluated in its play dataset's variant) give one
+table with the spread over checkpoints.
 
 Success multiplies two factors: the translation precision of retrieval (``eval/translation_precision.py``)
 and what the policy does with what retrieval hands it. This measures the second, through LeRobot's own
@@ -299,7 +302,12 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one per training seed")
     p.add_argument("--dataset", type=Path, nargs="+", required=True, help="each checkpoint's play dataset")
-    p.add_argument("--variant", type=int, default=1)
+    p.add_argument(
+        "--variant",
+        type=int,
+        default=None,
+        help="check: default = each dataset's own variant (its outcomes file)",
+    )
     p.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
     p.add_argument("--conditions", nargs="+", default=list(BASE_CONDITIONS))
     p.add_argument("--sweep", type=float, nargs="*", default=list(DEFAULT_SWEEP), help="precisions p")
@@ -317,10 +325,18 @@ def main(argv: list[str] | None = None) -> None:
     datasets = args.dataset * len(args.checkpoint) if len(args.dataset) == 1 else args.dataset
     conditions = args.conditions + [f"sweep_p{p:g}" for p in args.sweep]
     runs = []
+    from dataset_builders.build_play_dataset import load_episode_outcomes
+
     for ckpt, ds in zip(args.checkpoint, datasets, strict=True):
-        print(f"{ckpt} (variant {args.variant}, {args.episodes} episodes per cell)", flush=True)
+        variant = int(load_episode_outcomes(ds)["variant"])
+        if args.variant is not None and args.variant != variant:
+            sys.exit(
+                f"--variant {args.variant}, but the play dataset '{ds}' was recorded in variant {variant}: the policy "
+                "is evaluated in its library's variant (drop --variant, or pass that variant's dataset)."
+            )
+        print(f"{ckpt} (variant {variant}, {args.episodes} episodes per cell)", flush=True)
         runs.append(
-            evaluate_checkpoint(ckpt, ds, args.variant, tuple(args.tasks), conditions, args.episodes, args.draws,
+            evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate)
         )  # fmt: skip
         sep = runs[-1]["separability"]

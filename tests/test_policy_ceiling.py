@@ -139,3 +139,11 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
     (cell,) = result["cells"]
     assert cell["design"] == "key_value" and cell["value_aggregate"] == "medoid" and cell["time_input"]
     assert cell["episodes"] == 2 and 0.0 <= cell["success"] <= 1.0
+
+
+def test_a_variant_other_than_the_librarys_is_refused(tabletop_checkpoint):
+    from eval.policy_ceiling import main
+
+    checkpoint, play = tabletop_checkpoint
+    with pytest.raises(SystemExit, match="recorded in variant 1"):
+        main(["--checkpoint", str(checkpoint), "--dataset", str(play), "--variant", "3", "--episodes", "1"])
