@@ -349,6 +349,7 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
     """
     from dataset_builders.build_play_dataset import load_episode_outcomes
     from eval.policy_ceiling import library_outcomes
+    from eval.translation_precision import library_separability
     from eval.translation_precision import translation_precision as precision_at_k
     from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
     from lerobot_vip.encoders import load_video_encoder
@@ -375,6 +376,10 @@ def translation_precision(play: Path, encoder: Path, prompts: Path, per_task: in
         "library_size": len(library),
         "precision": precision,
         "base_rates": outcomes["base_rates"],
+        # the robot side's own separability, which bounds both retrieval and the policy (issue 9)
+        "separability": library_separability(
+            library.embeddings.numpy(), successes, k=min(10, len(library) - 1), tasks=PAPER_TASKS
+        ),
     }
 
 
@@ -457,6 +462,7 @@ def main() -> None:
             "rows": report_rows(evals[tier], tp, n, controls),
             "k": tp["k"],
             "library_size": tp["library_size"],
+            "separability": tp["separability"],
         }
     log("7/7 report")
     setting = (
@@ -503,7 +509,17 @@ def main() -> None:
                 + f"| {100 * r['base_rate']:.1f}% | {r['translation_precision_mean']:.2f} "
                 f"({', '.join(f'{x:.2f}' for x in r['translation_precision_per_prompt'])}) |"
             )
-        lines.append("")
+        sep = result["separability"]
+        lines += [
+            "",
+            f"Robot-side separability of the library: mean pairwise cosine {sep['mean_pairwise_cosine']:.2f}; "
+            f"self-kNN precision (k = {sep['k']}) "
+            + ", ".join(
+                f"{t} {sep[t]['precision']:.2f} (base {sep[t]['base_rate']:.2f})" for t in PAPER_TASKS
+            )
+            + ".",
+            "",
+        ]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     print(f"demo finished in {report['minutes']:.1f} min; report: {out / 'report.md'}")
