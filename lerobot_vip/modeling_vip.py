@@ -276,7 +276,10 @@ def random_shift(images: Tensor, pad: int) -> Tensor:
     rows = (dy[:, None] + torch.arange(h, device=images.device)[None])[:, None, :, None]  # (B, 1, H, 1)
     cols = (dx[:, None] + torch.arange(w, device=images.device)[None])[:, None, None, :]  # (B, 1, 1, W)
     batch_index = torch.arange(b, device=images.device)[:, None, None, None]
-    return padded.permute(0, 2, 3, 1)[batch_index, rows, cols].squeeze(1).permute(0, 3, 1, 2)
+    crops = padded.permute(0, 2, 3, 1)[batch_index, rows, cols].squeeze(1)  # (B, H, W, C)
+    return crops.permute(
+        0, 3, 1, 2
+    ).contiguous()  # channels first in memory too: convolutions are slow otherwise
 
 
 def gaussian_nll(target: Tensor, mean: Tensor, log_std: Tensor) -> Tensor:
