@@ -147,3 +147,24 @@ def test_a_variant_other_than_the_librarys_is_refused(tabletop_checkpoint):
     checkpoint, play = tabletop_checkpoint
     with pytest.raises(SystemExit, match="recorded in variant 1"):
         main(["--checkpoint", str(checkpoint), "--dataset", str(play), "--variant", "3", "--episodes", "1"])
+
+
+def _result(success: float, command: str) -> dict:
+    cell = {"variant": 1, "task": "close_drawer", "condition": "oracle_k", "design": "key_value", "success": success,
+            "episodes": 10, "eval_seeds": "3000000..3000009", "library_base_rate": 0.1, "k": 10}  # fmt: skip
+    return {"command": command, "versions": {"lerobot": "x"}, "cells": [], "runs": [{"cells": [cell]}]}
+
+
+def test_merged_seeds_give_mean_and_spread_over_checkpoints():
+    from eval.merge_policy_ceiling import merge
+
+    merged = merge([_result(0.8, "a"), _result(0.6, "b")])
+    (cell,) = merged["cells"]
+    assert cell["success"] == pytest.approx(0.7) and cell["success_std_over_checkpoints"] == pytest.approx(
+        0.1
+    )
+    assert cell["checkpoints"] == 2 and cell["episodes"] == 20 and merged["command"] == ["a", "b"]
+    other = _result(0.5, "c")
+    other["runs"][0]["cells"][0]["condition"] = "random"
+    with pytest.raises(ValueError, match="different tasks, conditions"):
+        merge([_result(0.8, "a"), other])

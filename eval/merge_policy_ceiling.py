@@ -1,0 +1,64 @@
+"""Merge policy-ceiling results of checkpoints evaluated separately (training seeds, variants) into one table.
+
+    python -m eval.merge_policy_ceiling outputs/ceiling/seed0.json outputs/ceiling/seed1.json \
+        --json docs/results/policy_ceiling.json
+
+Each input is a ``python -m eval.policy_ceiling --json`` file. The cells are aggregated exactly as one
+``eval.policy_ceiling`` call over all the checkpoints would (mean, spread over checkpoints, pooled binomial
+s.e.); the output keeps every input's command and per-checkpoint results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from eval.policy_ceiling import aggregate
+
+
+def merge(results: list[dict]) -> dict:
+    runs = [run for result in results for run in result["runs"]]
+    conditions = [{(c["task"], c["condition"], c["design"]) for c in run["cells"]} for run in runs]
+    if any(c != conditions[0] for c in conditions[1:]):
+        raise ValueError(
+            "The results to merge evaluate different tasks, conditions or designs; merge like with like."
+        )
+    versions = {json.dumps(r["versions"], sort_keys=True) for r in results}
+    if len(versions) > 1:
+        raise ValueError(f"The results to merge come from different package versions: {sorted(versions)}.")
+    return {
+        "command": [r["command"] for r in results],
+        "versions": results[0]["versions"],
+        "cells": aggregate(runs),
+        "runs": runs,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("inputs", type=Path, nargs="+")
+    p.add_argument("--json", type=Path, required=True)
+    p.add_argument(
+        "--note", default=None, help="a sentence stored with the result (what it is, what it is not)"
+    )
+    args = p.parse_args(argv)
+    merged = merge([json.loads(path.read_text()) for path in args.inputs])
+    merged["merge_command"] = "python -m eval.merge_policy_ceiling " + " ".join(
+        sys.argv[1:] if argv is None else argv
+    )
+    if args.note:
+        merged["note"] = args.note
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(merged, indent=1))
+    for c in merged["cells"]:
+        print(
+            f"{c['variant']} | {c['task']} | {c['condition']} | {c['design']} | {100 * c['success']:.1f}% "
+            f"(+-{100 * c['success_std_over_checkpoints']:.1f} over {c['checkpoints']}; se {100 * c['success_binomial_se']:.1f}) "
+            f"| {c['episodes']} episodes"
+        )
+
+
+if __name__ == "__main__":
+    main()
