@@ -12,14 +12,13 @@ one run, and the time a 10,000-episode build would take at these rates. Run it o
 from __future__ import annotations
 
 import argparse
-import json
-import platform
-import sys
+import os
 import tempfile
 import time
 from pathlib import Path
 
 from dataset_builders.build_play_dataset import assemble_dataset, stage_episodes
+from eval.provenance import provenance, write_result
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -34,6 +33,7 @@ def main(argv: list[str] | None = None) -> None:
         variant=1, episodes=args.episodes, seed=0, image_size=args.image_size, behaviour="random",
         workers=args.workers, repo_id="local/bench_play", encoder=args.encoder, videos=False,
     )  # fmt: skip
+    load_at_start = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench_play_") as tmp:
         root = Path(tmp)
         start = time.perf_counter()
@@ -59,24 +59,19 @@ def main(argv: list[str] | None = None) -> None:
         f"  end to end: {end_to_end:.2f} episodes/s -> 10,000 episodes in {10_000 / end_to_end / 60:.0f} min"
     )
     if args.json:
-        import lerobot
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                {
-                    "command": "python -m eval.bench_play_builder "
-                    + " ".join(sys.argv[1:] if argv is None else argv),
-                    "versions": {"python": platform.python_version(), "lerobot": lerobot.__version__},
-                    "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
-                    "episodes": n,
-                    **rates,
-                    "writers_speedup": write_s[1] / write_s[args.workers],
-                    "end_to_end_episodes_per_s": end_to_end,
-                    "minutes_for_10k": 10_000 / end_to_end / 60,
-                },
-                indent=1,
-            )
+        write_result(
+            args.json,
+            {
+                **provenance("eval.bench_play_builder", argv),
+                "load_average_at_start": load_at_start,
+                "episodes": n,
+                "image_size": args.image_size,
+                "encoder": args.encoder,
+                **rates,
+                "writers_speedup": write_s[1] / write_s[args.workers],
+                "end_to_end_episodes_per_s": end_to_end,
+                "minutes_for_10k": 10_000 / end_to_end / 60,
+            },
         )
 
 

@@ -32,8 +32,6 @@ separability (mean pairwise cosine, self-kNN precision per task) is printed with
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +44,7 @@ from lerobot.configs import PipelineFeatureType, PolicyFeature
 from lerobot.lerobot_types import EnvTransition, TransitionKey
 from lerobot.processor import ProcessorStep
 
+from eval.provenance import provenance, write_result
 from eval.translation_precision import library_separability
 from lerobot_vip.episode_values import VALUE_AGGREGATES
 
@@ -359,25 +358,7 @@ def main(argv: list[str] | None = None) -> None:
             f"(se {100 * c['success_binomial_se']:.1f}{spread}) | {c['episodes']} | {100 * c['base_rate']:.1f}%"
         )
     if args.json:
-        import lerobot
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                {
-                    "command": "python -m eval.policy_ceiling "
-                    + " ".join(sys.argv[1:] if argv is None else argv),
-                    "versions": {
-                        "python": platform.python_version(),
-                        "torch": torch.__version__,
-                        "lerobot": getattr(lerobot, "__version__", "?"),
-                    },
-                    "cells": cells,
-                    "runs": runs,
-                },
-                indent=1,
-            )
-        )
+        write_result(args.json, {**provenance("eval.policy_ceiling", argv), "cells": cells, "runs": runs})
 
 
 if __name__ == "__main__":

@@ -19,8 +19,6 @@ reproduces the episode it is handed; beating them takes a policy that reacts to 
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import sys
 from pathlib import Path
 
@@ -28,6 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
+from eval.provenance import provenance, write_result
 
 
 def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
@@ -118,22 +117,15 @@ def main(argv: list[str] | None = None) -> None:
             )
         env.close()
     if args.json:
-        import mujoco
-
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(
-            json.dumps(
-                {
-                    "command": "python -m eval.replay_ceiling "
-                    + " ".join(sys.argv[1:] if argv is None else argv),
-                    "versions": {"python": platform.python_version(), "mujoco": mujoco.__version__},
-                    "dataset": str(args.dataset),
-                    "variant": outcomes["variant"],
-                    "eval_seeds": f"{args.seed}..{args.seed + args.episodes - 1}",
-                    "cells": cells,
-                },
-                indent=1,
-            )
+        write_result(
+            args.json,
+            {
+                **provenance("eval.replay_ceiling", argv),
+                "dataset": str(args.dataset),
+                "variant": outcomes["variant"],
+                "eval_seeds": f"{args.seed}..{args.seed + args.episodes - 1}",
+                "cells": cells,
+            },
         )
 
 

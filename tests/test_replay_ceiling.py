@@ -26,3 +26,16 @@ def test_open_loop_replay_under_the_recorded_seed_reproduces_the_outcome(play, t
     assert isinstance(replay(env, recorded[0], 123, "keypoints"), bool)
     with pytest.raises(ValueError, match="open_loop"):
         replay(env, recorded[0], 0, "teleport")
+
+
+def test_main_writes_the_cells_with_command_and_versions(play, tmp_path):
+    import json
+
+    from eval.replay_ceiling import main as replay_main
+
+    out = tmp_path / "replay.json"
+    replay_main(["--dataset", str(play), "--tasks", "turn_faucet_left", "--episodes", "2", "--json", str(out)])
+    result = json.loads(out.read_text())
+    assert result["command"].startswith("python -m eval.replay_ceiling --dataset")
+    assert {"python", "torch", "lerobot", "mujoco"} <= set(result["versions"])
+    assert [c["mode"] for c in result["cells"]] == ["open_loop", "keypoints"]
