@@ -307,3 +307,27 @@ def test_key_value_training_batches_get_their_own_episode_value(library, encoder
         run(step, {**observation(1), OBS_VIDEO_EMBEDDING: library.embeddings[:1]})
     with pytest.raises(ValueError, match="holds no values"):
         make_step(library, encoder_dir, design="key_value").conditioning_for_rows(torch.tensor([0]))
+
+
+@pytest.mark.parametrize("aggregate", ["mean", "medoid"])
+def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
+    library, encoder_dir, prompt_dir, pixel_encoder, aggregate
+):
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+
+    values = torch.randn(len(library), 3, generator=torch.Generator().manual_seed(0))
+    kv_library = EmbeddingLibrary(library.embeddings, library.episode_index, values=values)
+    step = make_step(
+        kv_library, encoder_dir, design="key_value", value_aggregate=aggregate,
+        prompt_video=str(prompt_dir / "right.npy"),
+    )  # fmt: skip
+    out = run(step, observation(batch=2))
+    prompt = torch.from_numpy(pixel_encoder.encode(np.load(prompt_dir / "right.npy")))
+    rows = library.topk_set(prompt, 2)
+    torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][0], library.embeddings[rows].mean(0))
+    value = out[OBS_EPISODE_VALUE]
+    assert value.shape == (2, 3)
+    if aggregate == "mean":
+        torch.testing.assert_close(value[0], values[rows].mean(0))
+    else:
+        assert any(torch.equal(value[0], values[r]) for r in rows)

@@ -34,7 +34,9 @@ def test_main_writes_the_cells_with_command_and_versions(play, tmp_path):
     from eval.replay_ceiling import main as replay_main
 
     out = tmp_path / "replay.json"
-    replay_main(["--dataset", str(play), "--tasks", "turn_faucet_left", "--episodes", "2", "--json", str(out)])
+    replay_main(
+        ["--dataset", str(play), "--tasks", "turn_faucet_left", "--episodes", "2", "--json", str(out)]
+    )
     result = json.loads(out.read_text())
     assert result["command"].startswith("python -m eval.replay_ceiling --dataset")
     assert {"python", "torch", "lerobot", "mujoco"} <= set(result["versions"])
