@@ -197,8 +197,10 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
 
     With ``--workers`` W > 1 the staged episodes are split into W contiguous shards, each written as its own
     LeRobotDataset by one process, then merged in order with LeRobot's ``aggregate_datasets`` (the way LeRobot
-    ports large datasets): LeRobot's per-episode writing (image embedding, episode statistics) is
-    single-threaded, so this is what uses both cores. The merged dataset equals a one-process build."""
+    ports large datasets). The merged dataset equals a one-process build. LeRobot's per-episode writing (image
+    embedding, episode statistics) is single-threaded, but its merge re-reads and re-embeds every image frame
+    in one process, so on 2 cores at 96 px the gain is small (1.10x, ``python -m eval.bench_play_builder``);
+    it is the path for builds spread over more cores or machines."""
     partial = out.with_name(out.name + ".assembling")
     if partial.exists():
         shutil.rmtree(partial)  # an interrupted assembly: rebuilt from the staged episodes

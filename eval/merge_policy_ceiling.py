@@ -25,9 +25,13 @@ def merge(results: list[dict]) -> dict:
         raise ValueError(
             "The results to merge evaluate different tasks, conditions or designs; merge like with like."
         )
-    versions = {json.dumps(r["versions"], sort_keys=True) for r in results}
-    if len(versions) > 1:
-        raise ValueError(f"The results to merge come from different package versions: {sorted(versions)}.")
+    for r in results[1:]:  # the same packages where both name them ("2.11.0+cu130" is torch 2.11.0)
+        shared = set(r["versions"]) & set(results[0]["versions"])
+        if any(r["versions"][k].split("+")[0] != results[0]["versions"][k].split("+")[0] for k in shared):
+            raise ValueError(
+                f"The results to merge come from different package versions: {results[0]['versions']} and "
+                f"{r['versions']}."
+            )
     return {
         "command": [r["command"] for r in results],
         "versions": results[0]["versions"],

@@ -168,3 +168,14 @@ def test_merged_seeds_give_mean_and_spread_over_checkpoints():
     other["runs"][0]["cells"][0]["condition"] = "random"
     with pytest.raises(ValueError, match="different tasks, conditions"):
         merge([_result(0.8, "a"), other])
+
+
+def test_merge_refuses_results_of_other_package_versions():
+    from eval.merge_policy_ceiling import merge
+
+    a, b = _result(0.8, "a"), _result(0.6, "b")
+    a["versions"], b["versions"] = {"torch": "2.11.0+cu130"}, {"torch": "2.11.0", "mujoco": "3.8.1"}
+    assert merge([a, b])["cells"][0]["checkpoints"] == 2  # a local build tag is the same version
+    b["versions"]["torch"] = "2.10.0"
+    with pytest.raises(ValueError, match="different package versions"):
+        merge([a, b])
