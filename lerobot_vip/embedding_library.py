@@ -95,6 +95,7 @@ class EmbeddingLibrary:
                 f"{tuple(values.shape)}."
             )
         self.values = None if values is None else values.float().contiguous()  # (N, V)
+        self._row_of_episode: dict[int, int] | None = None  # dataset episode -> row, for rows_of_episodes
         # Unit-norm copy for cosine search; computed once.
         self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
 
@@ -176,7 +177,11 @@ class EmbeddingLibrary:
 
     def rows_of_episodes(self, episodes: torch.Tensor) -> torch.Tensor:
         """Library rows of dataset episode indices: (B,) -> (B,); an episode not in the library is an error."""
-        lookup = {int(e): i for i, e in enumerate(self.episode_index.tolist())}
+        if (
+            self._row_of_episode is None
+        ):  # built once: this runs on every training batch of the key/value design
+            self._row_of_episode = {int(e): i for i, e in enumerate(self.episode_index.tolist())}
+        lookup = self._row_of_episode
         missing = sorted({int(e) for e in episodes.reshape(-1).tolist()} - set(lookup))
         if missing:
             raise KeyError(
