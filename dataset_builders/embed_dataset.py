@@ -7,11 +7,30 @@ prompt of the same frames agree exactly. The result is a new dataset (LeRobot's
 
     python -m dataset_builders.embed_dataset --repo-id local/play --root data/play \
         --encoder artifacts/encoder --camera-key observation.image --output-dir data/play_embedded
+
+Large datasets embed in shards (contiguous episode ranges), in parallel, and resume shard by shard:
+
+    # all shards with a datatrove LocalPipelineExecutor on W processes, then the merge
+    python -m dataset_builders.embed_dataset ... --num-shards 4 --workers 2
+    # or one shard per job (a cluster array, e.g. datatrove's SlurmPipelineExecutor running EmbedShards),
+    # then the merge once every shard is done
+    python -m dataset_builders.embed_dataset ... --num-shards 64 --shard-index $i
+    python -m dataset_builders.embed_dataset ... --num-shards 64 --merge-only
+
+A shard writes only its episodes' embeddings (``<output>.shards/shard-00003-of-00064.npz``, atomically); the
+merge checks that the shards cover every episode exactly once with one encoder, then writes the dataset
+in one pass (LeRobot's ``add_features``) to a temporary folder renamed on success, so a failed merge
+leaves nothing that looks complete. Shards are not written as LeRobotDatasets merged by
+``aggregate_datasets``: that copies every frame (images included) once more per shard and then again in
+one process, which measured as most of the play builder's time on this machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -32,46 +51,175 @@ def episode_frames(dataset, episode: int, camera_key: str, num_frames: int) -> n
     return (stacked * 255).round().clamp(0, 255).to(torch.uint8).numpy()
 
 
-def compute_episode_embeddings(dataset, encoder: VideoEncoder, camera_key: str) -> np.ndarray:
-    """(num_episodes, D) embeddings, one per episode, in episode order."""
+def compute_episode_embeddings(
+    dataset, encoder: VideoEncoder, camera_key: str, episodes: range | None = None
+) -> np.ndarray:
+    """(len(episodes), D) embeddings, one per episode, in episode order (default: every episode)."""
     if camera_key not in dataset.meta.camera_keys:
         raise KeyError(
             f"Camera '{camera_key}' is not in dataset '{dataset.repo_id}'; its cameras are {dataset.meta.camera_keys}. "
             "Pass --camera-key with one of them."
         )
+    episodes = range(dataset.meta.total_episodes) if episodes is None else episodes
     out = []
-    for episode in tqdm(range(dataset.meta.total_episodes), desc="embedding episodes", unit="ep"):
+    for episode in tqdm(episodes, desc="embedding episodes", unit="ep"):
         frames = episode_frames(dataset, episode, camera_key, encoder.config.num_frames)
         out.append(encoder.encode(frames, source=f"episode {episode}"))
-    return np.stack(out).astype(np.float32)
+    return np.stack(out).astype(np.float32) if out else np.zeros((0, encoder.embedding_dim), np.float32)
 
 
-def embed_dataset(
-    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None
-):
-    """A copy of ``dataset`` with ``observation.video_embedding`` on every frame; returns the new dataset."""
-    from lerobot.datasets.dataset_tools import add_features
+# --- shards -----------------------------------------------------------------------------------------------
+def shard_episodes(total_episodes: int, num_shards: int, shard_index: int) -> range:
+    """The contiguous episode range of shard ``shard_index`` of ``num_shards`` (sizes differ by at most one)."""
+    if num_shards < 1:
+        raise ValueError(f"--num-shards must be >= 1, got {num_shards}.")
+    if not 0 <= shard_index < num_shards:
+        raise ValueError(
+            f"--shard-index {shard_index} is out of range for --num-shards {num_shards}: use 0..{num_shards - 1}."
+        )
+    if num_shards > total_episodes:
+        raise ValueError(f"--num-shards {num_shards} is more than the dataset's {total_episodes} episodes.")
+    bounds = np.linspace(0, total_episodes, num_shards + 1).round().astype(int)
+    return range(int(bounds[shard_index]), int(bounds[shard_index + 1]))
 
+
+def shard_dir(output_dir: str | Path) -> Path:
     output_dir = Path(output_dir)
+    return output_dir.with_name(output_dir.name + ".shards")
+
+
+def shard_path(output_dir: str | Path, num_shards: int, shard_index: int) -> Path:
+    return shard_dir(output_dir) / f"shard-{shard_index:05d}-of-{num_shards:05d}.npz"
+
+
+def encoder_fingerprint(encoder: VideoEncoder) -> str:
+    """A hash of the encoder's weights and config: shards embedded by different encoders never merge."""
+    digest = hashlib.sha256(repr(sorted(encoder.config.__dict__.items())).encode())
+    for name, tensor in sorted(encoder.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()[:16]
+
+
+def embed_shard(
+    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, num_shards: int, shard_index: int
+) -> Path:
+    """Embed one shard's episodes into its ``.npz`` (episode_index (E_i,), embeddings (E_i, D), encoder hash);
+    a shard already written is kept (resume). Returns the shard file."""
+    path = shard_path(output_dir, num_shards, shard_index)
+    if path.exists():
+        return path
+    episodes = shard_episodes(dataset.meta.total_episodes, num_shards, shard_index)
+    embeddings = compute_episode_embeddings(dataset, encoder, camera_key, episodes)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_suffix(f".{os.getpid()}.partial.npz")
+    np.savez(
+        partial,
+        episode_index=np.asarray(episodes, dtype=np.int64),
+        embeddings=embeddings,
+        encoder=np.asarray(encoder_fingerprint(encoder)),
+        total_episodes=np.asarray(dataset.meta.total_episodes),
+    )
+    os.replace(partial, path)  # atomic: a killed shard leaves only a .partial file
+    return path
+
+
+def load_shards(output_dir: str | Path, num_shards: int, total_episodes: int) -> np.ndarray:
+    """(total_episodes, D) embeddings from the ``num_shards`` shard files, checked: every shard present, from
+    one encoder and one sharding, covering each episode exactly once."""
+    missing = [i for i in range(num_shards) if not shard_path(output_dir, num_shards, i).exists()]
+    if missing:
+        raise FileNotFoundError(
+            f"Cannot merge: {len(missing)} of {num_shards} shards are missing in '{shard_dir(output_dir)}' "
+            f"(shard indices {missing[:10]}{' ...' if len(missing) > 10 else ''}); run them with --shard-index first."
+        )
+    others = sorted(
+        p.name
+        for p in shard_dir(output_dir).glob("shard-*-of-*.npz")
+        if not p.name.endswith(f"-of-{num_shards:05d}.npz")
+    )
+    if others:
+        raise ValueError(
+            f"'{shard_dir(output_dir)}' also holds shards of another --num-shards ({others[:3]}); remove them or "
+            "merge with the --num-shards they were made with."
+        )
+    per_episode: np.ndarray | None = None
+    seen = np.zeros(total_episodes, dtype=np.int64)
+    fingerprints = set()
+    for i in range(num_shards):
+        with np.load(shard_path(output_dir, num_shards, i)) as shard:
+            episodes, embeddings = shard["episode_index"], shard["embeddings"]
+            fingerprints.add(str(shard["encoder"]))
+            if int(shard["total_episodes"]) != total_episodes:
+                raise ValueError(
+                    f"Shard {i} was embedded from a dataset of {int(shard['total_episodes'])} episodes, not this one's "
+                    f"{total_episodes}; remove '{shard_dir(output_dir)}' and embed again."
+                )
+        if per_episode is None:
+            per_episode = np.zeros((total_episodes, embeddings.shape[1]), np.float32)
+        per_episode[episodes] = embeddings
+        np.add.at(seen, episodes, 1)
+    if len(fingerprints) > 1:
+        raise ValueError(
+            f"The shards in '{shard_dir(output_dir)}' come from {len(fingerprints)} different encoders."
+        )
+    if (seen != 1).any():
+        bad = np.flatnonzero(seen != 1)
+        raise ValueError(
+            f"The shards do not cover each episode exactly once (episodes {bad[:10].tolist()} seen "
+            f"{seen[bad[:10]].tolist()} times); remove '{shard_dir(output_dir)}' and embed again."
+        )
+    return per_episode
+
+
+def _check_output(dataset, output_dir: Path) -> None:
     if output_dir.exists():
         raise FileExistsError(
             f"Output '{output_dir}' already exists; choose another --output-dir or remove it."
         )
     if OBS_VIDEO_EMBEDDING in dataset.meta.features:
         raise ValueError(f"Dataset '{dataset.repo_id}' already has '{OBS_VIDEO_EMBEDDING}'.")
-    per_episode = compute_episode_embeddings(dataset, encoder, camera_key)  # (E, D)
+
+
+def write_embedded_dataset(
+    dataset, per_episode: np.ndarray, output_dir: str | Path, repo_id: str | None = None
+):
+    """A copy of ``dataset`` with ``per_episode`` (E, D) on every frame of each episode, written to a temporary
+    folder and renamed to ``output_dir`` once complete; returns the new dataset."""
+    from lerobot.datasets.dataset_tools import add_features
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    output_dir = Path(output_dir)
+    _check_output(dataset, output_dir)
+    partial = output_dir.with_name(output_dir.name + ".partial")
+    if partial.exists():
+        shutil.rmtree(partial)  # a merge that was killed: it is redone from the shards
     episode_of_frame = np.asarray(dataset.hf_dataset["episode_index"])  # (N,)
     per_frame = per_episode[episode_of_frame]  # (N, D): constant within each episode
-    info = {"dtype": "float32", "shape": [encoder.embedding_dim], "names": None}
-    return add_features(
-        dataset,
-        {OBS_VIDEO_EMBEDDING: (per_frame, info)},
-        output_dir=output_dir,
-        repo_id=repo_id or dataset.repo_id,
-    )
+    info = {"dtype": "float32", "shape": [per_episode.shape[1]], "names": None}
+    repo_id = repo_id or dataset.repo_id
+    add_features(dataset, {OBS_VIDEO_EMBEDDING: (per_frame, info)}, output_dir=partial, repo_id=repo_id)
+    os.replace(partial, output_dir)
+    return LeRobotDataset(repo_id, root=output_dir)
 
 
-def main() -> None:
+def embed_dataset(
+    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None
+):
+    """A copy of ``dataset`` with ``observation.video_embedding`` on every frame; returns the new dataset."""
+    _check_output(dataset, Path(output_dir))
+    per_episode = compute_episode_embeddings(dataset, encoder, camera_key)  # (E, D)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id)
+
+
+def merge_shards(dataset, output_dir: str | Path, num_shards: int, repo_id: str | None = None):
+    """The embedded dataset from ``num_shards`` finished shards (``load_shards`` checks them)."""
+    _check_output(dataset, Path(output_dir))
+    per_episode = load_shards(output_dir, num_shards, dataset.meta.total_episodes)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id)
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -83,18 +231,57 @@ def main() -> None:
     )
     parser.add_argument("--output-dir", required=True)
     parser.add_argument("--output-repo-id", default=None)
+    parser.add_argument("--num-shards", type=int, default=1, help="split the episodes into this many shards")
+    parser.add_argument("--shard-index", type=int, default=None, help="embed only this shard (no merge)")
+    parser.add_argument("--workers", type=int, default=1, help="local processes embedding shards (datatrove)")
+    parser.add_argument("--merge-only", action="store_true", help="merge finished shards into the dataset")
     parser.add_argument("--push-to-hub", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+
+    import time
 
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     dataset = LeRobotDataset(args.repo_id, root=args.root)
     camera_key = args.camera_key or dataset.meta.camera_keys[0]
-    encoder = load_video_encoder(args.encoder)
-    new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id)
+    start = time.perf_counter()
+    if args.num_shards == 1 and args.shard_index is None and not args.merge_only:
+        encoder = load_video_encoder(args.encoder)
+        new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id)
+    elif args.shard_index is not None:
+        encoder = load_video_encoder(args.encoder)
+        _check_output(dataset, Path(args.output_dir))
+        path = embed_shard(dataset, encoder, camera_key, args.output_dir, args.num_shards, args.shard_index)
+        print(
+            f"shard {args.shard_index} of {args.num_shards} -> {path} ({time.perf_counter() - start:.1f} s)"
+        )
+        return
+    else:
+        _check_output(dataset, Path(args.output_dir))
+        if not args.merge_only:
+            from dataset_builders.embed_shards_pipeline import run_local
+
+            for i in range(args.num_shards):
+                shard_episodes(
+                    dataset.meta.total_episodes, args.num_shards, i
+                )  # bad sharding fails before any work
+            run_local(
+                args.repo_id,
+                args.root,
+                args.encoder,
+                camera_key,
+                args.output_dir,
+                args.num_shards,
+                args.workers,
+            )
+            print(
+                f"embedded {args.num_shards} shards with {args.workers} workers in {time.perf_counter() - start:.1f} s"
+            )
+        new = merge_shards(dataset, args.output_dir, args.num_shards, args.output_repo_id)
     print(
-        f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with D={encoder.embedding_dim} "
-        f"from '{camera_key}' -> {args.output_dir}"
+        f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with "
+        f"D={new.meta.features[OBS_VIDEO_EMBEDDING]['shape'][0]} from '{camera_key}' -> {args.output_dir} "
+        f"in {time.perf_counter() - start:.1f} s"
     )
     if args.push_to_hub:
         new.push_to_hub()

@@ -23,6 +23,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import SIMILARITIES, KnnK
 from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
+from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
 
@@ -60,6 +61,9 @@ class ViPConfig(PreTrainedConfig):
         knn_k: k of the k-NN translation: "1%" of the library (paper: 1% TableTop, 0.5% Kitchen),
             a fraction "0.01" or a count "10".
         similarity: d in the k-NN search ("cosine" as in the paper, or "dot").
+        index: how the library is searched: "auto" (exact up to 200k episodes, a FAISS IVF index above),
+            "exact", "faiss_flat", "faiss_ivf" or "faiss_ivf_sq8" (``knn_index.py``); the index is built
+            with the library, calibrated for this k, and saved in the checkpoint's preprocessor state.
         encoder_path: directory or Hub id of the video encoder f_theta used to embed prompt videos. It
             must be the encoder that embedded the training dataset.
         prompt_video: one prompt video (file, .npy or frame folder) used for every episode and task.
@@ -115,6 +119,7 @@ class ViPConfig(PreTrainedConfig):
     # Retrieval (prompt-video preprocessor)
     knn_k: str = "1%"
     similarity: str = "cosine"
+    index: str = "auto"
     encoder_path: str | None = None
     prompt_video: str | None = None
     prompt_set: str | None = None
@@ -150,6 +155,10 @@ class ViPConfig(PreTrainedConfig):
                 f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {SIMILARITIES}."
             )
         KnnK.parse(self.knn_k)  # raises with the accepted forms
+        if self.index not in INDEX_KINDS:
+            raise ValueError(
+                f"ViPConfig.index={self.index!r} is not a library index; choose one of {INDEX_KINDS}."
+            )
         if self.prompt_video and self.prompt_set:
             raise ValueError("Set either ViPConfig.prompt_video or ViPConfig.prompt_set, not both.")
         if self.prompt_index < 0:

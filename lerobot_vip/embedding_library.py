@@ -4,9 +4,9 @@ D^e = (e^r_i = f_theta(x^r_i))_i holds one embedding per robot training episode.
 e^h (from a human video) is translated to a robot embedding by nearest-neighbour regression:
 d_i = d(e^h, e^r_i) for every i, then e^r = mean of the k entries with the highest similarity.
 
-Search is exact, in torch, in chunks (no (N, D) temporary beyond one chunk), which is fast enough
-for millions of entries on a CPU; :class:`EmbeddingLibrary` is the one place an approximate index
-would plug in (``topk``).
+Search is exact by default, in torch, in chunks (no (N, D) temporary beyond one chunk): ~40 ms per query
+at N = 10^6 on one core. Larger libraries use an approximate FAISS index (``index=``, see
+``knn_index.py``); the k-NN mean is computed the same way from whichever top-k set the search returns.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 import torch.nn.functional as F
+
+from lerobot_vip.knn_index import FaissIndex, resolve_index_kind
 
 SIMILARITIES = ("cosine", "dot")
 
@@ -69,6 +71,10 @@ class EmbeddingLibrary:
         similarity: "cosine" (default, the paper's d) or "dot".
         values: optional (N, V) standardised values v^r_i of the key/value design (``episode_values.py``);
             None for the paper's library, whose values are its keys.
+        index: how top-k is searched: "exact" (default), "auto" (exact up to ``knn_index.AUTO_EXACT_MAX``
+            entries, FAISS IVF above), "faiss_flat", "faiss_ivf", "faiss_ivf_sq8" (``knn_index.py``), or an
+            already built :class:`FaissIndex` (a loaded checkpoint's; checked against these keys).
+        index_k: the k an IVF index is calibrated for (default 1% of N).
     """
 
     def __init__(
@@ -77,6 +83,8 @@ class EmbeddingLibrary:
         episode_index: torch.Tensor | None = None,
         similarity: str = "cosine",
         values: torch.Tensor | None = None,
+        index: str | FaissIndex = "exact",
+        index_k: int | None = None,
     ):
         if embeddings.ndim != 2 or embeddings.shape[0] == 0:
             raise ValueError(
@@ -98,6 +106,14 @@ class EmbeddingLibrary:
         self._row_of_episode: dict[int, int] | None = None  # dataset episode -> row, for rows_of_episodes
         # Unit-norm copy for cosine search; computed once.
         self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
+        self._index: FaissIndex | None = None
+        if isinstance(index, FaissIndex):
+            index.check_serves(self.dim, similarity, len(self))
+            self._index, self.index_kind = index, index.spec.kind
+        else:
+            self.index_kind = resolve_index_kind(index, len(self))
+            if self.index_kind != "exact":
+                self._index = FaissIndex.build(self._keys, self.index_kind, similarity, calibration_k=index_k)
 
     def __len__(self) -> int:
         return self.embeddings.shape[0]
@@ -116,10 +132,23 @@ class EmbeddingLibrary:
     def topk(
         self, query: torch.Tensor, k: int, chunk_size: int = 262_144
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Indices and scores of the k most similar entries, best first: (Q, k) each (or (k,) for a (D,) query)."""
+        """Indices and scores of the k most similar entries, best first: (Q, k) each (or (k,) for a (D,) query).
+        Through the library's index when it has one (approximate), else exact."""
         single = query.ndim == 1
         q = self._prepare(query)  # (Q, D)
         k = max(1, min(int(k), len(self)))
+        if self._index is not None:
+            best_idx, best_scores = self._indexed_topk(q, k)
+            return (best_idx[0], best_scores[0]) if single else (best_idx, best_scores)
+        best_idx, best_scores = self._exact_topk(q, k, chunk_size)
+        if single:
+            return best_idx[0], best_scores[0]
+        return best_idx, best_scores
+
+    def _exact_topk(
+        self, q: torch.Tensor, k: int, chunk_size: int = 262_144
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Exact top-k of prepared queries (Q, D): indices and scores (Q, k), best first."""
         best_scores, best_idx = None, None
         for start in range(0, len(self), chunk_size):
             s = q @ self._keys[start : start + chunk_size].T  # (Q, chunk)
@@ -133,19 +162,34 @@ class EmbeddingLibrary:
                 merged_i = torch.cat([best_idx, ci], dim=1)
                 best_scores, order = torch.topk(merged_s, k, dim=1)
                 best_idx = torch.gather(merged_i, 1, order)
-        if single:
-            return best_idx[0], best_scores[0]
         return best_idx, best_scores
+
+    def _indexed_topk(self, q: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Top-k of prepared queries (Q, D) through the index; a query whose scanned cells held fewer than k
+        entries is searched exactly instead."""
+        idx, scores = self._index.search(q, k)
+        short = (idx < 0).any(dim=1)
+        if short.any():
+            idx[short], scores[short] = self._exact_topk(q[short], k)
+        return idx, scores
+
+    @property
+    def index(self) -> FaissIndex | None:
+        """The approximate index (None for exact search)."""
+        return self._index
 
     def topk_set(self, query: torch.Tensor, k: int) -> torch.Tensor:
         """Indices of the k most similar entries in no particular order: (Q, k), or (k,) for a (D,) query.
 
         The same set as :meth:`topk` (up to ties) but faster for large k: a partial selection
-        (``np.argpartition``, O(N)) instead of a sorted top-k.
+        (``np.argpartition``, O(N)) instead of a sorted top-k; through the index when the library has one.
         """
         single = query.ndim == 1
         q = self._prepare(query)
         k = max(1, min(int(k), len(self)))
+        if self._index is not None:
+            idx = self._indexed_topk(q, k)[0]
+            return idx[0] if single else idx
         scores = (q @ self._keys.T).numpy()  # (Q, N)
         if k < scores.shape[1]:
             idx = np.argpartition(-scores, k - 1, axis=1)[:, :k]
@@ -172,8 +216,8 @@ class EmbeddingLibrary:
         )
 
     def with_similarity(self, similarity: str) -> EmbeddingLibrary:
-        """The same entries searched with another similarity."""
-        return EmbeddingLibrary(self.embeddings, self.episode_index, similarity, self.values)
+        """The same entries searched with another similarity (an index of the same kind is rebuilt for it)."""
+        return EmbeddingLibrary(self.embeddings, self.episode_index, similarity, self.values, self.index_kind)
 
     def rows_of_episodes(self, episodes: torch.Tensor) -> torch.Tensor:
         """Library rows of dataset episode indices: (B,) -> (B,); an episode not in the library is an error."""

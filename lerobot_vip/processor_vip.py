@@ -47,8 +47,9 @@ from lerobot_vip.episode_values import (
     episode_trajectories_from_dataset_root,
     standardise,
 )
+from lerobot_vip.knn_index import FaissIndex
 from lerobot_vip.prompts import PromptSet, PromptSetError
-from lerobot_vip.video_io import read_video
+from lerobot_vip.video_io import read_prompt_clip
 
 logger = logging.getLogger(__name__)
 
@@ -93,6 +94,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         embedding_dim: D, the policy's embedding size (checked against library and encoder).
         knn_k: "1%" (fraction of the library), "0.01" or a count "10".
         similarity: "cosine" or "dot".
+        index: library search, "auto" / "exact" / a FAISS kind (``knn_index.INDEX_KINDS``); a built index is
+            saved in the step's state and reloaded as it is.
         encoder_path: directory or Hub id of f_theta; loaded on first use.
         prompt_video / prompt_set / prompt_index: where x^h comes from (see lerobot_vip.prompts).
         use_policy_settings: when built, copy the retrieval settings of the ViPPolicy checkpoint loaded last
@@ -109,6 +112,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     embedding_dim: int = 0
     knn_k: str = "1%"
     similarity: str = "cosine"
+    index: str = "auto"
     encoder_path: str | None = None
     prompt_video: str | None = None
     prompt_set: str | None = None
@@ -192,7 +196,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
         s = s or self.settings()
         library = self._require_library(s["similarity"])
         encoder = self._get_encoder(s["encoder_path"])
-        frames = read_video(video_path)
+        c = encoder.config
+        frames = read_prompt_clip(
+            video_path, c.num_frames, c.image_size, c.min_frames
+        )  # (T, H, W, 3) sampled
         prompt_embedding = torch.from_numpy(encoder.encode(frames, source=f"prompt video '{video_path}'"))
         k = KnnK.parse(s["knn_k"]).resolve(len(library))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
@@ -256,6 +263,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "embedding_dim": self.embedding_dim,
             "knn_k": self.knn_k,
             "similarity": self.similarity,
+            "index": self.index,
             "encoder_path": self.encoder_path,
             "prompt_video": self.prompt_video,
             "prompt_set": self.prompt_set,
@@ -275,17 +283,22 @@ class ViPPromptRetrievalStep(ProcessorStep):
         }
         if self.library.values is not None:
             state["library_values"] = self.library.values
+        if self.library.index is not None:
+            state.update(self.library.index.to_state())
         return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         if "library_embeddings" not in state:
             self.library = None
             return
+        saved_index = FaissIndex.from_state(state) if "library_index" in state else None
         library = EmbeddingLibrary(
             state["library_embeddings"],
             state.get("library_episode_index"),
             similarity=self.similarity,
             values=state.get("library_values"),
+            index=saved_index or self.index,
+            index_k=KnnK.parse(self.knn_k).resolve(len(state["library_embeddings"])),
         )
         self._check_library_dim(library)
         self.library = library
@@ -380,10 +393,16 @@ def _batch_size(observation: dict[str, Any]) -> int:
 
 
 def build_library_from_dataset_meta(
-    dataset_meta: Any, similarity: str = "cosine", value_points: int | None = None, value_key: str = OBS_STATE
+    dataset_meta: Any,
+    similarity: str = "cosine",
+    value_points: int | None = None,
+    value_key: str = OBS_STATE,
+    index: str = "exact",
+    knn_k: str = "1%",
 ) -> EmbeddingLibrary:
     """D^e from a LeRobotDatasetMetadata (its local root holds the data files); with ``value_points`` also the
-    key/value design's standardised values v^r (``episode_values.py``), aligned row by row."""
+    key/value design's standardised values v^r (``episode_values.py``), aligned row by row; searched through
+    ``index`` (calibrated for ``knn_k``)."""
     if OBS_VIDEO_EMBEDDING not in dataset_meta.features:
         raise KeyError(
             f"The dataset '{dataset_meta.repo_id}' has no '{OBS_VIDEO_EMBEDDING}' feature. Embed its episodes first: "
@@ -392,16 +411,17 @@ def build_library_from_dataset_meta(
     library = EmbeddingLibrary.from_dataset_root(
         dataset_meta.root, OBS_VIDEO_EMBEDDING, similarity=similarity
     )
-    if value_points is None:
-        return library
-    episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points, value_key)
-    if not torch.equal(episodes, library.episode_index):
-        raise ValueError(
-            f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state columns'; "
-            "re-embed it (python -m dataset_builders.embed_dataset)."
-        )
-    standardised, _, _ = standardise(values)
-    return EmbeddingLibrary(library.embeddings, library.episode_index, similarity, values=standardised)
+    standardised = None
+    if value_points is not None:
+        episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points, value_key)
+        if not torch.equal(episodes, library.episode_index):
+            raise ValueError(
+                f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state "
+                "columns'; re-embed it (python -m dataset_builders.embed_dataset)."
+            )
+        standardised, _, _ = standardise(values)
+    k = KnnK.parse(knn_k).resolve(len(library))
+    return EmbeddingLibrary(library.embeddings, library.episode_index, similarity, standardised, index, k)
 
 
 def make_vip_pre_post_processors(
@@ -421,13 +441,14 @@ def make_vip_pre_post_processors(
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
         library = build_library_from_dataset_meta(
-            dataset_meta, config.similarity, value_points, config.value_key
+            dataset_meta, config.similarity, value_points, config.value_key, config.index, config.knn_k
         )
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
         knn_k=config.knn_k,
         similarity=config.similarity,
+        index=config.index,
         encoder_path=config.encoder_path,
         prompt_video=config.prompt_video,
         prompt_set=config.prompt_set,

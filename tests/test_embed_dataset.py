@@ -34,3 +34,83 @@ def test_existing_output_is_never_overwritten(tmp_path, plain_dataset, pixel_enc
 def test_unknown_camera_lists_the_cameras(tmp_path, plain_dataset, pixel_encoder):
     with pytest.raises(KeyError, match="observation.image"):
         embed_dataset(plain_dataset, pixel_encoder, "observation.images.top", tmp_path / "out")
+
+
+# --- shards -------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def six_episodes(tmp_path_factory, pixel_encoder, dataset_builder):
+    return dataset_builder(
+        tmp_path_factory.mktemp("six") / "ds", pixel_encoder, n_episodes=6, length=7, with_embedding=False
+    )
+
+
+def test_shards_cover_every_episode_once_and_bad_indices_are_refused():
+    from dataset_builders.embed_dataset import shard_episodes
+
+    ranges = [shard_episodes(10, 4, i) for i in range(4)]
+    assert [e for r in ranges for e in r] == list(range(10))
+    with pytest.raises(ValueError, match="out of range for --num-shards 4: use 0..3"):
+        shard_episodes(10, 4, 4)
+    with pytest.raises(ValueError, match="more than the dataset's 3 episodes"):
+        shard_episodes(3, 4, 0)
+
+
+def test_datatrove_pipeline_with_two_workers_equals_one_piece(
+    tmp_path, six_episodes, pixel_encoder, encoder_dir
+):
+    """4 shards on 2 datatrove workers, merged, give the dataset embedded in one piece, frame for frame."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dataset_builders.embed_dataset import main, shard_dir
+
+    whole = embed_dataset(six_episodes, pixel_encoder, "observation.image", tmp_path / "whole")
+    common = [
+        "--repo-id",
+        six_episodes.repo_id,
+        "--root",
+        str(six_episodes.root),
+        "--encoder",
+        str(encoder_dir),
+    ]
+    main([*common, "--output-dir", str(tmp_path / "sharded"), "--num-shards", "4", "--workers", "2"])
+    assert sorted(p.name for p in shard_dir(tmp_path / "sharded").glob("*.npz")) == [
+        f"shard-0000{i}-of-00004.npz" for i in range(4)
+    ]
+    sharded = LeRobotDataset(six_episodes.repo_id, root=tmp_path / "sharded")
+    assert sharded.meta.total_episodes == whole.meta.total_episodes == 6
+    for name in (OBS_VIDEO_EMBEDDING, "episode_index", "frame_index", "observation.state", "action"):
+        np.testing.assert_array_equal(
+            np.asarray(sharded.hf_dataset[name]), np.asarray(whole.hf_dataset[name]), err_msg=name
+        )
+    np.testing.assert_array_equal(
+        sharded[20]["observation.image"].numpy(), whole[20]["observation.image"].numpy()
+    )
+
+
+def test_a_merge_with_a_missing_or_foreign_shard_leaves_nothing_behind(tmp_path, six_episodes, pixel_encoder):
+    from dataset_builders.embed_dataset import embed_shard, merge_shards, shard_path
+
+    out = tmp_path / "out"
+    for i in (0, 2):
+        embed_shard(six_episodes, pixel_encoder, "observation.image", out, 3, i)
+    with pytest.raises(FileNotFoundError, match=r"1 of 3 shards are missing .*\[1\]"):
+        merge_shards(six_episodes, out, 3)
+    assert not out.exists() and not out.with_name("out.partial").exists()
+    # Shard 1 made by another encoder (its embeddings and hash differ): refused.
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    other = PixelStatsEncoder(
+        PixelStatsEncoderConfig(
+            embedding_dim=pixel_encoder.embedding_dim, num_frames=4, image_size=16, grid_size=4
+        )
+    )
+    embed_shard(six_episodes, other, "observation.image", out, 3, 1)
+    with pytest.raises(ValueError, match="different encoders"):
+        merge_shards(six_episodes, out, 3)
+    # Overlapping shards (a shard file rewritten with another shard's episodes): refused.
+    shard_path(out, 3, 1).unlink()
+    shard_path(out, 3, 0).rename(shard_path(out, 3, 1))
+    embed_shard(six_episodes, pixel_encoder, "observation.image", out, 3, 0)
+    with pytest.raises(ValueError, match="exactly once"):
+        merge_shards(six_episodes, out, 3)
+    assert not out.exists()
