@@ -22,7 +22,9 @@ from eval.provenance import provenance, write_result
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--dataset", required=True, type=Path, help="LeRobotDataset root without embeddings")
     parser.add_argument("--repo-id", default="local/vip_tabletop_play")
     parser.add_argument("--encoder", required=True)
@@ -61,10 +63,17 @@ def main(argv: list[str] | None = None) -> None:
         merged = merge_shards(dataset, out, args.num_shards)
         total_s = time.perf_counter() - start
         equal = bool(np.array_equal(np.asarray(merged.hf_dataset[OBS_VIDEO_EMBEDDING]), reference))
-        rows.append({
-            "path": "datatrove shards", "workers": workers, "shards": args.num_shards, "embed_s": embed_s,
-            "merge_s": total_s - embed_s, "total_s": total_s, "equals_one_piece": equal,
-        })
+        rows.append(
+            {
+                "path": "datatrove shards",
+                "workers": workers,
+                "shards": args.num_shards,
+                "embed_s": embed_s,
+                "merge_s": total_s - embed_s,
+                "total_s": total_s,
+                "equals_one_piece": equal,
+            }
+        )
     one, many = rows[1], rows[2]
     summary = {
         "episodes": dataset.meta.total_episodes,
@@ -75,15 +84,20 @@ def main(argv: list[str] | None = None) -> None:
     for r in rows:
         print(
             f"{r['path']:17s} shards {r['shards']} workers {r['workers']}: total {r['total_s']:6.1f} s"
-            + (f" (embed {r['embed_s']:.1f} s, merge {r['merge_s']:.1f} s, equal to one piece: {r['equals_one_piece']})"
-               if "embed_s" in r else "")
+            + (
+                f" (embed {r['embed_s']:.1f} s, merge {r['merge_s']:.1f} s, equal to one piece: {r['equals_one_piece']})"
+                if "embed_s" in r
+                else ""
+            )
         )
     print(
         f"{summary['episodes']} episodes: {args.workers} workers embed {summary['embed_speedup']:.2f}x faster than 1; "
         f"end to end (with the one-process merge) {summary['end_to_end_speedup']:.2f}x"
     )
     if args.json:
-        write_result(args.json, {"rows": rows, "summary": summary, **provenance("eval.bench_embed_shards", argv)})
+        write_result(
+            args.json, {"rows": rows, "summary": summary, **provenance("eval.bench_embed_shards", argv)}
+        )
         print(f"wrote {args.json}")
 
 

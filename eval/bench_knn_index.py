@@ -66,7 +66,7 @@ def measure(library: EmbeddingLibrary, queries: torch.Tensor, k: int) -> tuple[l
 def nprobe_sweep(library, keys, queries, k, exact_sets, exact_means, base_row) -> list[dict]:
     """The recall / latency trade-off of one built IVF index: the same queries at other nprobe values."""
     calibrated, out = library.index.spec.nprobe, []
-    for nprobe in (8, 16, 32, 64, 128, 256, 512):
+    for nprobe in (16, 32, 45, 64, 91, 128, 181, 256):
         if nprobe > library.index.spec.nlist or nprobe == calibrated:
             continue
         library.index.set_nprobe(nprobe)
@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> None:
             recall = float(
                 np.mean([np.intersect1d(f, e).size / k for f, e in zip(found, exact_sets, strict=True)])
             )
-            mean_error = ((means - exact_means).norm(dim=1) / exact_means.norm(dim=1)).max().item()
+            errors = (means - exact_means).norm(dim=1) / exact_means.norm(dim=1)  # (queries,)
+            mean_error = errors.max().item()
             bytes_per_entry = library.index.bytes_per_entry if library.index is not None else 4 * args.dim
             spec = library.index.spec if library.index is not None else None
             row = {
@@ -147,6 +148,7 @@ def main(argv: list[str] | None = None) -> None:
                 "query_ms_median": latency_ms,
                 "recall_at_k": recall,
                 "knn_mean_rel_error_max": mean_error,
+                "knn_mean_rel_error_median": errors.median().item(),
                 "bytes_per_entry": bytes_per_entry,
                 "nlist": spec.nlist if spec else 0,
                 "nprobe": spec.nprobe if spec else 0,

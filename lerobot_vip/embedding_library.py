@@ -104,8 +104,9 @@ class EmbeddingLibrary:
             )
         self.values = None if values is None else values.float().contiguous()  # (N, V)
         self._row_of_episode: dict[int, int] | None = None  # dataset episode -> row, for rows_of_episodes
-        # Unit-norm copy for cosine search; computed once.
-        self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
+        # Search keys: a unit-norm copy for cosine, computed once. A library with an index keeps no copy (the
+        # index holds the keys; the rare exact fallback normalises chunk by chunk): 512 B less per entry at D = 128.
+        self._keys: torch.Tensor | None = None
         self._index: FaissIndex | None = None
         if isinstance(index, FaissIndex):
             index.check_serves(self.dim, similarity, len(self))
@@ -113,7 +114,11 @@ class EmbeddingLibrary:
         else:
             self.index_kind = resolve_index_kind(index, len(self))
             if self.index_kind != "exact":
-                self._index = FaissIndex.build(self._keys, self.index_kind, similarity, calibration_k=index_k)
+                self._index = FaissIndex.build(
+                    self.embeddings, self.index_kind, similarity, calibration_k=index_k
+                )
+        if self._index is None or similarity != "cosine":
+            self._keys = F.normalize(self.embeddings, dim=-1) if similarity == "cosine" else self.embeddings
 
     def __len__(self) -> int:
         return self.embeddings.shape[0]
@@ -126,7 +131,7 @@ class EmbeddingLibrary:
         """d(e^h, e^r_i) for every entry: (Q, D) or (D,) -> (Q, N) or (N,)."""
         single = query.ndim == 1
         q = self._prepare(query)
-        s = q @ self._keys.T
+        s = torch.cat([q @ self._search_keys(i, i + 262_144).T for i in range(0, len(self), 262_144)], dim=1)
         return s[0] if single else s
 
     def topk(
@@ -151,7 +156,7 @@ class EmbeddingLibrary:
         """Exact top-k of prepared queries (Q, D): indices and scores (Q, k), best first."""
         best_scores, best_idx = None, None
         for start in range(0, len(self), chunk_size):
-            s = q @ self._keys[start : start + chunk_size].T  # (Q, chunk)
+            s = q @ self._search_keys(start, start + chunk_size).T  # (Q, chunk)
             kk = min(k, s.shape[1])
             cs, ci = torch.topk(s, kk, dim=1)
             ci = ci + start
@@ -164,14 +169,22 @@ class EmbeddingLibrary:
                 best_idx = torch.gather(merged_i, 1, order)
         return best_idx, best_scores
 
-    def _indexed_topk(self, q: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Top-k of prepared queries (Q, D) through the index; a query whose scanned cells held fewer than k
-        entries is searched exactly instead."""
-        idx, scores = self._index.search(q, k)
+    def _indexed_topk(
+        self, q: torch.Tensor, k: int, ordered: bool = True
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Top-k of prepared queries (Q, D) through the index (best first unless ``ordered=False``); a query
+        whose scanned cells held fewer than k entries is searched exactly instead."""
+        idx, scores = self._index.search(q, k, ordered)
         short = (idx < 0).any(dim=1)
         if short.any():
             idx[short], scores[short] = self._exact_topk(q[short], k)
         return idx, scores
+
+    def _search_keys(self, start: int = 0, stop: int | None = None) -> torch.Tensor:
+        """Rows ``start:stop`` of the search keys (unit rows for cosine), (M, D)."""
+        if self._keys is not None:
+            return self._keys[start:stop]
+        return F.normalize(self.embeddings[start:stop], dim=-1)
 
     @property
     def index(self) -> FaissIndex | None:
@@ -188,7 +201,7 @@ class EmbeddingLibrary:
         q = self._prepare(query)
         k = max(1, min(int(k), len(self)))
         if self._index is not None:
-            idx = self._indexed_topk(q, k)[0]
+            idx = self._indexed_topk(q, k, ordered=False)[0]
             return idx[0] if single else idx
         scores = (q @ self._keys.T).numpy()  # (Q, N)
         if k < scores.shape[1]:
@@ -246,7 +259,7 @@ class EmbeddingLibrary:
             return embedding, None
         from lerobot_vip.episode_values import aggregate_values
 
-        return embedding, aggregate_values(self.values, self._keys, rows, value_aggregate)
+        return embedding, aggregate_values(self.values, self._search_keys(), rows, value_aggregate)
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:
         q = torch.as_tensor(query, dtype=torch.float32)

@@ -91,3 +91,18 @@ def test_a_saved_index_is_refused_for_another_library():
     step = ViPPromptRetrievalStep(embedding_dim=16)
     with pytest.raises(ValueError, match="rebuild the index"):
         step.load_state_dict(state)
+
+
+def test_large_k_cell_scan_returns_what_faiss_returns_for_the_same_cells():
+    """For k >= SCAN_MIN_K the IVF-Flat cells are scanned with BLAS instead of FAISS's heap: same cells, same set."""
+    from lerobot_vip.knn_index import SCAN_MIN_K
+
+    keys = clustered(40_000)
+    library = EmbeddingLibrary(keys, index="faiss_ivf", index_k=SCAN_MIN_K)
+    queries = torch.nn.functional.normalize(keys[:4] + 0.3, dim=-1)
+    idx, scores = library.index.search(queries, SCAN_MIN_K)
+    faiss_scores, faiss_idx = library.index._index.search(queries.numpy(), SCAN_MIN_K)
+    for mine, theirs in zip(idx, faiss_idx, strict=True):
+        assert set(mine.tolist()) == set(theirs.tolist())
+    assert (scores[:, :-1] >= scores[:, 1:]).all()  # best first
+    np.testing.assert_allclose(scores.numpy(), faiss_scores, atol=1e-5)
