@@ -7,6 +7,9 @@ the one-piece path (``embed_dataset``), then S shards on 1 worker and on W worke
 result equals the one-piece one.
 
     python -m eval.bench_embed_shards --dataset outputs/bench_embed/play300 --encoder ENC --json out.json
+
+``--encoder videomae_random`` embeds with a VideoMAE of ViT-S width (384, 6 layers, 16 frames at 112 px) with
+random weights, saved under the run folder: what a real video backbone costs per episode, no download.
 """
 
 from __future__ import annotations
@@ -19,6 +22,20 @@ from pathlib import Path
 import numpy as np
 
 from eval.provenance import provenance, write_result
+
+
+def save_random_videomae(directory: Path) -> Path:
+    """A ViP encoder over a randomly initialised VideoMAE (ViT-S width, 6 layers, 16 x 112 px), saved."""
+    from transformers import VideoMAEConfig
+
+    from lerobot_vip.encoders import VideoMAEBackbone, ViPVideoEncoder
+
+    torch_config = VideoMAEConfig(
+        image_size=112, patch_size=16, num_frames=16, tubelet_size=2, hidden_size=384, num_hidden_layers=6,
+        num_attention_heads=6, intermediate_size=1536, num_labels=10, use_mean_pooling=True,
+    )  # fmt: skip
+    encoder = ViPVideoEncoder.from_backbone(VideoMAEBackbone.from_hf_config(torch_config), embedding_dim=128)
+    return encoder.save_pretrained(directory)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -45,6 +62,8 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     if args.out.exists():
         shutil.rmtree(args.out)  # this benchmark's own scratch folder
+    if args.encoder == "videomae_random":
+        args.encoder = str(save_random_videomae(args.out / "videomae_random"))
     dataset = LeRobotDataset(args.repo_id, root=args.dataset)
     camera = dataset.meta.camera_keys[0]
     encoder = load_video_encoder(args.encoder)

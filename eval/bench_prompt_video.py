@@ -27,8 +27,8 @@ CLIPS = {"phone_1080p_30fps_10s": (1920, 1080, 30, 10), "phone_4k_30fps_60s": (3
 
 
 def make_phone_clip(path: Path, width: int, height: int, fps: int, seconds: int) -> Path:
-    """A synthetic phone clip: moving gradients and a checkerboard (every frame differs), H.264 yuv420p,
-    one keyframe a second (as phones record), written to ``path`` unless it already exists."""
+    """A synthetic phone clip: a gradient-and-checkerboard picture scrolling a few pixels per frame (every frame
+    differs), H.264 yuv420p, one keyframe a second (as phones record), written to ``path`` unless it exists."""
     import av
     from tqdm import tqdm
 
@@ -37,15 +37,15 @@ def make_phone_clip(path: Path, width: int, height: int, fps: int, seconds: int)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_suffix(".partial.mp4")
     yy, xx = np.mgrid[0:height, 0:width]
+    base = np.empty((height, width, 3), np.uint8)
+    base[..., 0], base[..., 1] = xx % 256, yy % 256
+    base[..., 2] = ((xx // 80 + yy // 80) % 2) * 200
     with av.open(str(partial), mode="w") as container:
         stream = container.add_stream("libx264", rate=fps)
         stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
         stream.options = {"g": str(fps), "preset": "ultrafast", "crf": "23"}
         for t in tqdm(range(fps * seconds), desc=f"making {path.name}", unit="frame"):
-            img = np.empty((height, width, 3), np.uint8)
-            img[..., 0] = (xx + 7 * t) % 256
-            img[..., 1] = (yy + 3 * t) % 256
-            img[..., 2] = ((xx // 80 + yy // 80 + t // 10) % 2) * 200
+            img = np.roll(base, (3 * t, 7 * t), axis=(0, 1))
             for packet in stream.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
                 container.mux(packet)
         for packet in stream.encode():
