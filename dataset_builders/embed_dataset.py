@@ -34,38 +34,10 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import torch
-from tqdm import tqdm
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
-from lerobot_vip.encoders import VideoEncoder, load_video_encoder, sample_frame_indices
-
-
-def episode_frames(dataset, episode: int, camera_key: str, num_frames: int) -> np.ndarray:
-    """uint8 (num_frames, H, W, 3) frames of one episode, sampled as the encoder samples a full clip."""
-    start = int(dataset.meta.episodes[episode]["dataset_from_index"])
-    stop = int(dataset.meta.episodes[episode]["dataset_to_index"])
-    picks = start + sample_frame_indices(stop - start, num_frames)
-    frames = [dataset[int(i)][camera_key] for i in picks]  # each (3, H, W) float in [0, 1]
-    stacked = torch.stack(frames).permute(0, 2, 3, 1)  # (T, H, W, 3)
-    return (stacked * 255).round().clamp(0, 255).to(torch.uint8).numpy()
-
-
-def compute_episode_embeddings(
-    dataset, encoder: VideoEncoder, camera_key: str, episodes: range | None = None
-) -> np.ndarray:
-    """(len(episodes), D) embeddings, one per episode, in episode order (default: every episode)."""
-    if camera_key not in dataset.meta.camera_keys:
-        raise KeyError(
-            f"Camera '{camera_key}' is not in dataset '{dataset.repo_id}'; its cameras are {dataset.meta.camera_keys}. "
-            "Pass --camera-key with one of them."
-        )
-    episodes = range(dataset.meta.total_episodes) if episodes is None else episodes
-    out = []
-    for episode in tqdm(episodes, desc="embedding episodes", unit="ep"):
-        frames = episode_frames(dataset, episode, camera_key, encoder.config.num_frames)
-        out.append(encoder.encode(frames, source=f"episode {episode}"))
-    return np.stack(out).astype(np.float32) if out else np.zeros((0, encoder.embedding_dim), np.float32)
+from lerobot_vip.encoders import VideoEncoder, load_video_encoder
+from lerobot_vip.episode_video import compute_episode_embeddings, episode_frames  # noqa: F401 (re-exported)
 
 
 # --- shards -----------------------------------------------------------------------------------------------

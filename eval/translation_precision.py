@@ -30,10 +30,11 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from lerobot_vip.encoders.base import VideoEncoder, load_video_encoder
-from lerobot_vip.similarity.dvd import DVDSimilarity
+from lerobot_vip.similarity.dvd import DVDLibraryScorer, DVDSimilarity
 
 TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 
@@ -102,7 +103,9 @@ class CentredCosineSimilarity(CosineSimilarity):
 
 
 class DVDScore:
-    """d(x, x') = DVD discriminator's P(same task) on head="none" encoder features."""
+    """d(x, x') = the DVD discriminator's same-task logit on head="none" encoder features. Ranked on logits, not
+    on P(same task): probabilities saturate at 1.0 and would turn the top of the ranking into ties. The
+    policy's ``--policy.similarity=dvd`` ranks the same way (``DVDLibraryScorer``)."""
 
     def __init__(self, feature_encoder: VideoEncoder, dvd: DVDSimilarity, name: str = "dvd"):
         self.encoder, self.dvd, self.name = feature_encoder, dvd, name
@@ -111,7 +114,8 @@ class DVDScore:
         return self.encoder.encode_batch(videos)
 
     def scores(self, prompts: np.ndarray, library: np.ndarray) -> np.ndarray:
-        return self.dvd.score(prompts, library)  # (P, N)
+        scorer = DVDLibraryScorer(self.dvd, torch.as_tensor(np.asarray(library), dtype=torch.float32))
+        return np.stack([scorer.logits(torch.as_tensor(p)).numpy() for p in np.asarray(prompts)])  # (P, N)
 
 
 def resolve_k(library_size: int, k: int | None = None, k_fraction: float = 0.01) -> int:

@@ -26,6 +26,7 @@ from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
 from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
+POLICY_SIMILARITIES = (*SIMILARITIES, "dvd")  # "dvd": the pair discriminator ranks the library
 
 
 @PreTrainedConfig.register_subclass("vip")
@@ -60,7 +61,12 @@ class ViPConfig(PreTrainedConfig):
             dataset, for the clock; 0 = read them from the dataset when the policy is made.
         knn_k: k of the k-NN translation: "1%" of the library (paper: 1% TableTop, 0.5% Kitchen),
             a fraction "0.01" or a count "10".
-        similarity: d in the k-NN search ("cosine" as in the paper, or "dot").
+        similarity: d in the k-NN search ("cosine" as in the paper, or "dot"), or "dvd": the DVD-style pair
+            discriminator of ``dvd_path`` scores the prompt against every library episode's backbone features
+            (precomputed when the processors are built, saved with the library) and the top k by logit are
+            averaged (issue 10; the paper's "ViP (DVD similarity)" row).
+        dvd_path: a ``train_encoder`` output folder holding ``dvd/`` (the discriminator) and
+            ``backbone_cosine/`` (its feature encoder f^b); with it the library also stores f^b(x^r_i).
         index: how the library is searched: "auto" (exact up to 200k episodes, a FAISS IVF index above),
             "exact", "faiss_flat", "faiss_ivf" or "faiss_ivf_sq8" (``knn_index.py``); the index is built
             with the library, calibrated for this k, and saved in the checkpoint's preprocessor state.
@@ -119,6 +125,7 @@ class ViPConfig(PreTrainedConfig):
     # Retrieval (prompt-video preprocessor)
     knn_k: str = "1%"
     similarity: str = "cosine"
+    dvd_path: str | None = None
     index: str = "auto"
     encoder_path: str | None = None
     prompt_video: str | None = None
@@ -150,9 +157,14 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.n_obs_steps must be 1 (the policy sees the current step), got {self.n_obs_steps}."
             )
-        if self.similarity not in SIMILARITIES:
+        if self.similarity not in POLICY_SIMILARITIES:
             raise ValueError(
-                f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {SIMILARITIES}."
+                f"ViPConfig.similarity={self.similarity!r} is not supported; choose one of {POLICY_SIMILARITIES}."
+            )
+        if self.similarity == "dvd" and not self.dvd_path:
+            raise ValueError(
+                "ViPConfig.similarity='dvd' needs the discriminator: --policy.dvd_path=<train_encoder output folder "
+                "with dvd/ and backbone_cosine/>."
             )
         KnnK.parse(self.knn_k)  # raises with the accepted forms
         if self.index not in INDEX_KINDS:

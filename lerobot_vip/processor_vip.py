@@ -49,6 +49,7 @@ from lerobot_vip.episode_values import (
 )
 from lerobot_vip.knn_index import FaissIndex
 from lerobot_vip.prompts import PromptSet, PromptSetError
+from lerobot_vip.similarity.dvd import DVDLibraryScorer
 from lerobot_vip.video_io import read_prompt_clip
 
 logger = logging.getLogger(__name__)
@@ -60,6 +61,7 @@ RETRIEVAL_SETTINGS = (
     "prompt_index",
     "knn_k",
     "similarity",
+    "dvd_path",
     "value_aggregate",
 )
 
@@ -93,7 +95,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
     Attributes:
         embedding_dim: D, the policy's embedding size (checked against library and encoder).
         knn_k: "1%" (fraction of the library), "0.01" or a count "10".
-        similarity: "cosine" or "dot".
+        similarity: "cosine" or "dot" (k-NN over the library's keys), or "dvd" (``dvd_path``'s discriminator
+            ranks the library by its saved backbone features ``dvd_features``).
+        dvd_path: train_encoder output folder with ``dvd/`` and ``backbone_cosine/`` (see ViPConfig).
         index: library search, "auto" / "exact" / a FAISS kind (``knn_index.INDEX_KINDS``); a built index is
             saved in the step's state and reloaded as it is.
         encoder_path: directory or Hub id of f_theta; loaded on first use.
@@ -112,6 +116,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     embedding_dim: int = 0
     knn_k: str = "1%"
     similarity: str = "cosine"
+    dvd_path: str | None = None
     index: str = "auto"
     encoder_path: str | None = None
     prompt_video: str | None = None
@@ -122,8 +127,12 @@ class ViPPromptRetrievalStep(ProcessorStep):
     value_aggregate: str = "medoid"
     knn_smoothing: float = 0.0
     library: EmbeddingLibrary | None = field(default=None, repr=False)
+    dvd_features: torch.Tensor | None = field(
+        default=None, repr=False
+    )  # (N, R) f^b(x^r_i), library row order
 
     def __post_init__(self) -> None:
+        self._dvd: tuple[str, Any, Any] | None = None  # (dvd_path, feature encoder, DVDLibraryScorer)
         self._encoder = None
         self._encoder_loaded_from: str | None = None
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
@@ -184,7 +193,14 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What the policy gets for the prompt of ``task``: {e^r (D,)[, value (V,)]}, cached per prompt video."""
         s = self.settings()
         video_path = self._prompt_path(task, s)
-        key = (str(video_path), s["knn_k"], s["similarity"], s["encoder_path"], s["value_aggregate"])
+        key = (
+            str(video_path),
+            s["knn_k"],
+            s["similarity"],
+            s["encoder_path"],
+            s["value_aggregate"],
+            s["dvd_path"],
+        )
         if key not in self._cache:
             self._cache[key] = self.translate_video(video_path, s)
         return self._cache[key]
@@ -195,12 +211,14 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """Encode a prompt video and return what its k-NN retrieval in the library hands the policy."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
+        if s["similarity"] == "dvd":
+            features_encoder, scorer = self._get_dvd(s["dvd_path"])
+            features = torch.from_numpy(_encode_prompt(features_encoder, video_path))  # f^b(x^h) (R,)
+            k = KnnK.parse(s["knn_k"]).resolve(len(library))
+            logger.info("ViP: prompt %s -> DVD top %d of %d library episodes", video_path, k, len(library))
+            return self.conditioning_for_rows(scorer.top_k(features, k), s)
         encoder = self._get_encoder(s["encoder_path"])
-        c = encoder.config
-        frames = read_prompt_clip(
-            video_path, c.num_frames, c.image_size, c.min_frames
-        )  # (T, H, W, 3) sampled
-        prompt_embedding = torch.from_numpy(encoder.encode(frames, source=f"prompt video '{video_path}'"))
+        prompt_embedding = torch.from_numpy(_encode_prompt(encoder, video_path))
         k = KnnK.parse(s["knn_k"]).resolve(len(library))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
         return self.conditioning_for_rows(library.topk_set(prompt_embedding, k), s)
@@ -263,6 +281,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "embedding_dim": self.embedding_dim,
             "knn_k": self.knn_k,
             "similarity": self.similarity,
+            "dvd_path": self.dvd_path,
             "index": self.index,
             "encoder_path": self.encoder_path,
             "prompt_video": self.prompt_video,
@@ -285,6 +304,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             state["library_values"] = self.library.values
         if self.library.index is not None:
             state.update(self.library.index.to_state())
+        if self.dvd_features is not None:
+            state["library_dvd_features"] = self.dvd_features
         return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -295,13 +316,15 @@ class ViPPromptRetrievalStep(ProcessorStep):
         library = EmbeddingLibrary(
             state["library_embeddings"],
             state.get("library_episode_index"),
-            similarity=self.similarity,
+            similarity=search_similarity(self.similarity),
             values=state.get("library_values"),
             index=saved_index or self.index,
             index_k=KnnK.parse(self.knn_k).resolve(len(state["library_embeddings"])),
         )
         self._check_library_dim(library)
         self.library = library
+        self.dvd_features = state.get("library_dvd_features")
+        self._dvd = None
         self._cache.clear()
 
     def reset(self) -> None:
@@ -343,9 +366,23 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "The ViP preprocessor has no embedding library: build the processors with the training dataset's "
                 "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
             )
+        if similarity == "dvd":  # the discriminator ranks the rows; the keys' own search is not used
+            return self.library
         if self.library.similarity != similarity:
             self.library = self.library.with_similarity(similarity)
         return self.library
+
+    def _get_dvd(self, dvd_path: str | None):
+        """(feature encoder f^b, DVDLibraryScorer over the library's saved features) for ``dvd_path``."""
+        if self._dvd is None or self._dvd[0] != dvd_path:
+            if self.dvd_features is None:
+                raise ValueError(
+                    "similarity='dvd' needs the library's backbone features, which this checkpoint does not hold: "
+                    "train it with --policy.dvd_path=<train_encoder output> (the features are computed then)."
+                )
+            features_encoder, dvd = load_dvd(dvd_path)
+            self._dvd = (dvd_path, features_encoder, DVDLibraryScorer(dvd, self.dvd_features))
+        return self._dvd[1], self._dvd[2]
 
     def _get_encoder(self, encoder_path: str | None):
         from lerobot_vip.encoders import load_video_encoder
@@ -383,6 +420,45 @@ def _batched_embedding(transition: EnvTransition, observation: dict[str, Any]) -
     new_transition = dict(transition)
     new_transition[TransitionKey.OBSERVATION] = {**observation, OBS_VIDEO_EMBEDDING: embedding}
     return new_transition
+
+
+def search_similarity(similarity: str) -> str:
+    """The similarity of the library's own key search: "dvd" ranks with the discriminator and keeps cosine
+    keys (used by knn_smoothing and the medoid)."""
+    return "cosine" if similarity == "dvd" else similarity
+
+
+def _encode_prompt(encoder, video_path: str | Path):
+    """f(x^h) of a prompt video, read as ``encoder`` samples it: (D,) float32."""
+    c = encoder.config
+    frames = read_prompt_clip(video_path, c.num_frames, c.image_size, c.min_frames)  # (T, H, W, 3) sampled
+    return encoder.encode(frames, source=f"prompt video '{video_path}'")
+
+
+def load_dvd(dvd_path: str | None):
+    """(feature encoder, DVDSimilarity) of a train_encoder output folder (``dvd/`` and ``backbone_cosine/``)."""
+    from lerobot_vip.encoders import load_video_encoder
+    from lerobot_vip.similarity.dvd import DVDSimilarity
+
+    if not dvd_path:
+        raise ValueError("similarity='dvd' needs --policy.dvd_path=<train_encoder output folder>.")
+    root = Path(dvd_path).expanduser()
+    features_encoder = load_video_encoder(root / "backbone_cosine")
+    return features_encoder, DVDSimilarity.from_pretrained(root / "dvd", features_encoder.embedding_dim)
+
+
+def dvd_library_features(dataset_meta: Any, dvd_path: str, library: EmbeddingLibrary) -> torch.Tensor:
+    """f^b(x^r_i) (N, R) of every library episode, in library row order, read from the dataset's first camera."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_vip.episode_video import compute_episode_embeddings
+
+    features_encoder, _ = load_dvd(dvd_path)
+    dataset = LeRobotDataset(dataset_meta.repo_id, root=dataset_meta.root)
+    camera_key = dataset.meta.camera_keys[0]
+    episodes = [int(e) for e in library.episode_index.tolist()]
+    features = compute_episode_embeddings(dataset, features_encoder, camera_key, episodes)
+    return torch.from_numpy(features)
 
 
 def _batch_size(observation: dict[str, Any]) -> int:
@@ -437,17 +513,25 @@ def make_vip_pre_post_processors(
     dataset_meta = (
         dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
     )
-    library = None
+    library, dvd_features = None, None
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
         library = build_library_from_dataset_meta(
-            dataset_meta, config.similarity, value_points, config.value_key, config.index, config.knn_k
+            dataset_meta,
+            search_similarity(config.similarity),
+            value_points,
+            config.value_key,
+            config.index,
+            config.knn_k,
         )
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
+        if config.dvd_path:
+            dvd_features = dvd_library_features(dataset_meta, config.dvd_path, library)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
         knn_k=config.knn_k,
         similarity=config.similarity,
+        dvd_path=config.dvd_path,
         index=config.index,
         encoder_path=config.encoder_path,
         prompt_video=config.prompt_video,
@@ -457,6 +541,7 @@ def make_vip_pre_post_processors(
         value_aggregate=config.value_aggregate,
         knn_smoothing=config.knn_smoothing,
         library=library,
+        dvd_features=dvd_features,
     )
     retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint
     s = make_default_policy_processor_steps(config, dataset_stats)

@@ -130,3 +130,64 @@ def sample_pairs(
     vb[clash] = (vb[clash] + 1) % max(num_views, 1) if num_views > 1 else vb[clash]
     same = (labels[a] == labels[b]).astype(np.float32)
     return a * num_views + va, b * num_views + vb, same
+
+
+class DVDLibraryScorer:
+    """DVD logits of one prompt against a whole library, fast: the library's share of the first layer is
+    computed once.
+
+    The first layer sees [u, v, u * v, |u - v|]: W1 = [W_u | W_v | W_uv | W_d] (H, 4R). For a prompt u and
+    library features V (N, R): g(u, v) pre-activation = W_u u + V W_v^T + (V * u) W_uv^T + |V - u| W_d^T + b,
+    g(v, u) = V W_u^T + W_v u + (the same two shared terms) + b. ``V W_u^T`` and ``V W_v^T`` (N, H) are
+    precomputed; per prompt two (N, R) x (R, H) products remain. Equal to ``DVDSimilarity.logits`` (tested).
+
+    Args:
+        dvd: the trained pair discriminator (eval mode).
+        library_features: (N, R) backbone features f^b(x^r_i) of the library's episodes.
+    """
+
+    def __init__(self, dvd: DVDSimilarity, library_features: torch.Tensor):
+        dvd = dvd.eval()
+        first, _, _, second, _, last = dvd.net  # Linear, ReLU, Dropout, Linear, ReLU, Linear
+        r = dvd.feature_dim
+        if library_features.ndim != 2 or library_features.shape[1] != r:
+            raise ValueError(
+                f"DVD library features must be (N, {r}) for this discriminator, got {tuple(library_features.shape)}; "
+                "compute them with the discriminator's own feature encoder."
+            )
+        w = first.weight.detach()  # (H, 4R)
+        self.w_u, self.w_v, self.w_uv, self.w_d = (
+            w[:, :r],
+            w[:, r : 2 * r],
+            w[:, 2 * r : 3 * r],
+            w[:, 3 * r :],
+        )
+        self.b1 = first.bias.detach()
+        self.second, self.last = second, last
+        self.features = library_features.float().contiguous()  # V (N, R)
+        self.v_wu = self.features @ self.w_u.T  # (N, H)
+        self.v_wv = self.features @ self.w_v.T  # (N, H)
+
+    def __len__(self) -> int:
+        return self.features.shape[0]
+
+    @torch.no_grad()
+    def logits(self, prompt_features: torch.Tensor, chunk_size: int = 16_384) -> torch.Tensor:
+        """Prompt features u (R,) -> symmetrised same-task logits against every library entry (N,)."""
+        u = torch.as_tensor(prompt_features, dtype=torch.float32).reshape(-1)
+        out = torch.empty(len(self))
+        u_wu, u_wv = self.w_u @ u, self.w_v @ u  # (H,)
+        for s in range(0, len(self), chunk_size):
+            v = self.features[s : s + chunk_size]  # (C, R)
+            shared = (v * u) @ self.w_uv.T + (v - u).abs() @ self.w_d.T + self.b1  # (C, H)
+            h_uv = torch.relu(shared + u_wu + self.v_wv[s : s + chunk_size])  # g(u, v), first layer
+            h_vu = torch.relu(shared + self.v_wu[s : s + chunk_size] + u_wv)  # g(v, u)
+            g = self.last(torch.relu(self.second(torch.stack([h_uv, h_vu])))).squeeze(-1)  # (2, C)
+            out[s : s + len(v)] = 0.5 * (g[0] + g[1])
+        return out
+
+    def top_k(self, prompt_features: torch.Tensor, k: int) -> torch.Tensor:
+        """Rows of the k highest logits (not saturated probabilities), ties broken by row order (stable), as
+        ``eval.translation_precision`` ranks: (k,) int64."""
+        logits = self.logits(prompt_features).numpy()
+        return torch.from_numpy(np.argsort(-logits, kind="stable")[: max(1, min(int(k), len(self)))].copy())
