@@ -170,3 +170,22 @@ def prompt_dir(tmp_path_factory) -> Path:
         )
     )
     return root
+
+
+def vip_config_for_dataset(dataset, **kwargs):
+    """A ViPConfig sized for the tiny dataset (small image encoder and trunk, k = 2 unless given)."""
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    from lerobot_vip.configuration_vip import ViPConfig
+
+    features = dataset_to_policy_features(dataset.meta.features)
+    config = ViPConfig(
+        device="cpu",
+        input_features={k: v for k, v in features.items() if k != "action"},
+        output_features={"action": features["action"]},
+        image_channels=(8, 8, 8, 8),
+        hidden_dim=32,
+        **{"knn_k": "2", **kwargs},
+    )
+    config.validate_features()
+    return config

@@ -39,18 +39,9 @@ def dvd_dir(tmp_path_factory, pixel_encoder):
 
 
 def _config(tiny_dataset, **kwargs) -> ViPConfig:
-    from lerobot.utils.feature_utils import dataset_to_policy_features
+    from conftest import vip_config_for_dataset
 
-    features = dataset_to_policy_features(tiny_dataset.meta.features)
-    config = ViPConfig(
-        device="cpu",
-        input_features={k: v for k, v in features.items() if k != "action"},
-        output_features={"action": features["action"]},
-        knn_k="3",
-        **kwargs,
-    )
-    config.validate_features()
-    return config
+    return vip_config_for_dataset(tiny_dataset, **{"knn_k": "3", **kwargs})
 
 
 def test_dvd_retrieval_hands_over_the_mean_of_the_top_k_by_discriminator(

@@ -186,19 +186,10 @@ def test_pipeline_built_from_dataset_saves_and_reloads_the_library(
 
 
 def _dataset_config(tiny_dataset, **kwargs) -> ViPConfig:
-    from lerobot.utils.feature_utils import dataset_to_policy_features
+    """A small image policy's config for the tiny dataset (conftest.vip_config_for_dataset)."""
+    from conftest import vip_config_for_dataset
 
-    features = dataset_to_policy_features(tiny_dataset.meta.features)
-    config = ViPConfig(
-        device="cpu",
-        input_features={k: v for k, v in features.items() if k != "action"},
-        output_features={"action": features["action"]},
-        image_channels=(8, 8, 8, 8),
-        hidden_dim=32,
-        **{"knn_k": "2", **kwargs},
-    )
-    config.validate_features()
-    return config
+    return vip_config_for_dataset(tiny_dataset, **kwargs)
 
 
 def test_a_single_sample_with_its_own_embedding_is_batched_and_acted_on(tiny_dataset, encoder_dir):
