@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -34,8 +36,9 @@ INDEX_KINDS = ("auto", "exact", "faiss_flat", "faiss_ivf", "faiss_ivf_sq8")
 AUTO_EXACT_MAX = 200_000  # below this, exact search is <= ~8 ms per query on this CPU: no index needed
 TRAIN_SAMPLE_PER_CELL = 40  # k-means training points per IVF cell (FAISS warns below 39)
 NLIST_MAX = 4096  # cells; past ~10^6 entries more cells cost build time (k-means, assignment) for little gain
-KMEANS_ITERATIONS = 10
-SCAN_MIN_K = 512  # from this k on, IVF-Flat cells are scanned with BLAS (``FaissIndex._scan_cells``)  # FAISS's default 25 buys no recall here and costs 2.5x the build
+KMEANS_ITERATIONS = 10  # FAISS's default 25 buys no recall here and costs 2.5x the build
+SCAN_MIN_K = 512  # from this k on, IVF-Flat cells are scanned with BLAS (``FaissIndex._scan_cells``)
+PARALLEL_SCAN_MIN = 100_000  # candidates from which a query's cells are scored on every core
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,16 @@ def resolve_index_kind(kind: str, library_size: int) -> str:
     if kind == "auto":
         return "exact" if library_size <= AUTO_EXACT_MAX else "faiss_ivf"
     return kind
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _scan_pool(workers: int) -> ThreadPoolExecutor:
+    """One thread pool per size, kept for the process (a prompt is scored once per episode)."""
+    if workers not in _POOLS:
+        _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="vip-ivf-scan")
+    return _POOLS[workers]
 
 
 def _faiss():
@@ -169,14 +182,31 @@ class FaissIndex:
         out_idx = np.full((len(q), k), -1, np.int64)
         out_scores = np.full((len(q), k), -np.inf, np.float32)
         for row, (query, probe) in enumerate(zip(q, cells, strict=True)):
-            parts = [self._lists[c] for c in probe if c >= 0]
-            scores = np.concatenate([codes @ query for codes, _ in parts])  # (candidates,)
-            if len(scores) < k:
+            parts = [self._lists[c] for c in probe if c >= 0 and len(self._lists[c][1])]
+            offsets = np.cumsum(
+                [0] + [len(ids) for _, ids in parts]
+            )  # part j -> scores[offsets[j]:offsets[j + 1]]
+            total = int(offsets[-1])
+            if total < k:
                 continue  # fewer candidates than k: left -1, searched exactly by the library
-            ids = np.concatenate([ids for _, ids in parts])
-            top = np.argpartition(-scores, k - 1)[:k]
+            scores = np.empty(total, np.float32)  # (candidates,), each cell's mat-vec written in place
+
+            def score(
+                first: int, stop: int, query=query, parts=parts, offsets=offsets, scores=scores
+            ) -> None:
+                for j in range(first, stop):
+                    np.dot(parts[j][0], query, out=scores[offsets[j] : offsets[j + 1]])
+
+            workers = min(os.cpu_count() or 1, 4) if total >= PARALLEL_SCAN_MIN else 1
+            if workers > 1:  # BLAS releases the GIL: the cells are split into `workers` runs of equal size
+                bounds = np.searchsorted(offsets, np.linspace(0, total, workers + 1)).tolist()
+                list(_scan_pool(workers).map(lambda b: score(*b), zip(bounds[:-1], bounds[1:], strict=True)))
+            else:
+                score(0, len(parts))
+            top = np.argpartition(scores, total - k)[total - k :]  # the k largest, any order
             if ordered:
                 top = top[np.argsort(-scores[top], kind="stable")]  # best first
+            ids = np.concatenate([ids for _, ids in parts])
             out_idx[row], out_scores[row] = ids[top], scores[top]
         return torch.from_numpy(out_idx), torch.from_numpy(out_scores)
 

@@ -93,9 +93,15 @@ def test_a_saved_index_is_refused_for_another_library():
         step.load_state_dict(state)
 
 
-def test_large_k_cell_scan_returns_what_faiss_returns_for_the_same_cells():
-    """For k >= SCAN_MIN_K the IVF-Flat cells are scanned with BLAS instead of FAISS's heap: same cells, same set."""
+@pytest.mark.parametrize("parallel", [False, True])
+def test_large_k_cell_scan_returns_what_faiss_returns_for_the_same_cells(monkeypatch, parallel):
+    """For k >= SCAN_MIN_K the IVF-Flat cells are scanned with BLAS instead of FAISS's heap: same cells, same
+    set; also when a query's cells are split over threads (large candidate counts)."""
+    import lerobot_vip.knn_index as knn_index
     from lerobot_vip.knn_index import SCAN_MIN_K
+
+    monkeypatch.setattr(knn_index, "PARALLEL_SCAN_MIN", 1 if parallel else 10**12)
+    monkeypatch.setattr(knn_index.os, "cpu_count", lambda: 3)  # three runs of cells, not a multiple of two
 
     keys = clustered(40_000)
     library = EmbeddingLibrary(keys, index="faiss_ivf", index_k=SCAN_MIN_K)
