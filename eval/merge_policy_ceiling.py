@@ -18,12 +18,30 @@ from pathlib import Path
 from eval.policy_ceiling import aggregate
 
 
-def merge(results: list[dict]) -> dict:
+def merge(results: list[dict], allow_different_conditions: bool = False) -> dict:
+    """One result from several; with ``allow_different_conditions`` the runs may evaluate different conditions
+    or variants (each merged cell then counts the checkpoints that evaluated it), never different designs or
+    libraries of one variant with different k."""
     runs = [run for result in results for run in result["runs"]]
     conditions = [{(c["task"], c["condition"], c["design"]) for c in run["cells"]} for run in runs]
-    if any(c != conditions[0] for c in conditions[1:]):
+    if not allow_different_conditions and any(c != conditions[0] for c in conditions[1:]):
         raise ValueError(
-            "The results to merge evaluate different tasks, conditions or designs; merge like with like."
+            "The results to merge evaluate different tasks, conditions or designs; merge like with like "
+            "(or pass --allow-different-conditions to merge what each evaluated)."
+        )
+    designs = {c["design"] for run in runs for c in run["cells"]}
+    if len(designs) > 1:
+        raise ValueError(
+            f"The results to merge use different designs {sorted(designs)}; merge like with like."
+        )
+    ks = {}
+    for run in runs:
+        for c in run["cells"]:
+            ks.setdefault(c["variant"], set()).add((c.get("k"), c.get("library_size")))
+    mixed = {v: sorted(x) for v, x in ks.items() if len(x) > 1}
+    if mixed:
+        raise ValueError(
+            f"Runs of one variant use different (k, library size): {mixed}; merge like with like."
         )
     for r in results[1:]:  # the same packages where both name them ("2.11.0+cu130" is torch 2.11.0)
         shared = set(r["versions"]) & set(results[0]["versions"])
@@ -47,8 +65,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--note", default=None, help="a sentence stored with the result (what it is, what it is not)"
     )
+    p.add_argument(
+        "--allow-different-conditions",
+        action="store_true",
+        help="merge runs that evaluated different conditions or variants (cells count their own checkpoints)",
+    )
     args = p.parse_args(argv)
-    merged = merge([json.loads(path.read_text()) for path in args.inputs])
+    merged = merge([json.loads(path.read_text()) for path in args.inputs], args.allow_different_conditions)
     merged["merge_command"] = "python -m eval.merge_policy_ceiling " + " ".join(
         sys.argv[1:] if argv is None else argv
     )

@@ -168,6 +168,16 @@ def test_merged_seeds_give_mean_and_spread_over_checkpoints():
     other["runs"][0]["cells"][0]["condition"] = "random"
     with pytest.raises(ValueError, match="different tasks, conditions"):
         merge([_result(0.8, "a"), other])
+    # Allowed explicitly: each cell counts the checkpoints that evaluated it.
+    cells = {
+        c["condition"]: c for c in merge([_result(0.8, "a"), other], allow_different_conditions=True)["cells"]
+    }
+    assert cells["oracle_k"]["checkpoints"] == cells["random"]["checkpoints"] == 1
+    # Never two libraries of one variant (another k): their cells are not the same measurement.
+    bigger = _result(0.9, "d")
+    bigger["runs"][0]["cells"][0]["k"] = 30
+    with pytest.raises(ValueError, match="different \\(k, library size\\)"):
+        merge([_result(0.8, "a"), bigger], allow_different_conditions=True)
 
 
 def test_merge_refuses_results_of_other_package_versions():
