@@ -85,6 +85,17 @@ def test_datatrove_pipeline_with_two_workers_equals_one_piece(
     np.testing.assert_array_equal(
         sharded[20]["observation.image"].numpy(), whole[20]["observation.image"].numpy()
     )
+    # ... and it trains: `lerobot-train --policy.type=vip` on the merged dataset (2 steps).
+    from conftest import train_tiny_vip
+    from safetensors.torch import load_file
+
+    checkpoint = train_tiny_vip(
+        six_episodes.repo_id, tmp_path / "sharded", encoder_dir, tmp_path / "train", steps=2
+    )
+    state = load_file(next(checkpoint.glob("policy_preprocessor_step_*_vip_prompt_retrieval.safetensors")))
+    np.testing.assert_allclose(
+        state["library_embeddings"].numpy(), np.asarray(whole.hf_dataset[OBS_VIDEO_EMBEDDING])[::7], atol=1e-6
+    )  # one row per episode (7 frames each)
 
 
 def test_a_merge_with_a_missing_or_foreign_shard_leaves_nothing_behind(tmp_path, six_episodes, pixel_encoder):
