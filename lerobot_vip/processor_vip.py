@@ -127,9 +127,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
     value_aggregate: str = "medoid"
     knn_smoothing: float = 0.0
     library: EmbeddingLibrary | None = field(default=None, repr=False)
-    dvd_features: torch.Tensor | None = field(
-        default=None, repr=False
-    )  # (N, R) f^b(x^r_i), library row order
+    # (N, R) backbone features f^b(x^r_i) in library row order, for similarity="dvd"
+    dvd_features: torch.Tensor | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._dvd: tuple[str, Any, Any] | None = None  # (dvd_path, feature encoder, DVDLibraryScorer)
