@@ -28,7 +28,6 @@ one process, which measured as most of the play builder's time on this machine.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import os
 import shutil
 from pathlib import Path
@@ -64,15 +63,6 @@ def shard_path(output_dir: str | Path, num_shards: int, shard_index: int) -> Pat
     return shard_dir(output_dir) / f"shard-{shard_index:05d}-of-{num_shards:05d}.npz"
 
 
-def encoder_fingerprint(encoder: VideoEncoder) -> str:
-    """A hash of the encoder's weights and config: shards embedded by different encoders never merge."""
-    digest = hashlib.sha256(repr(sorted(encoder.config.__dict__.items())).encode())
-    for name, tensor in sorted(encoder.state_dict().items()):
-        digest.update(name.encode())
-        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-    return digest.hexdigest()[:16]
-
-
 def embed_shard(
     dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, num_shards: int, shard_index: int
 ) -> Path:
@@ -89,7 +79,7 @@ def embed_shard(
         partial,
         episode_index=np.asarray(episodes, dtype=np.int64),
         embeddings=embeddings,
-        encoder=np.asarray(encoder_fingerprint(encoder)),
+        encoder=np.asarray(encoder.fingerprint()),
         total_episodes=np.asarray(dataset.meta.total_episodes),
     )
     os.replace(partial, path)  # atomic: a killed shard leaves only a .partial file

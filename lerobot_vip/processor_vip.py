@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from lerobot.configs import FeatureType, PipelineFeatureType, PolicyFeature
 from lerobot.lerobot_types import EnvTransition, TransitionKey
@@ -127,8 +128,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
     value_aggregate: str = "medoid"
     knn_smoothing: float = 0.0
     library: EmbeddingLibrary | None = field(default=None, repr=False)
-    # (N, R) backbone features f^b(x^r_i) in library row order, for similarity="dvd"
+    # (N, R) backbone features f^b(x^r_i) in library row order, for similarity="dvd", and the fingerprint of the
+    # feature encoder that computed them (VideoEncoder.fingerprint)
     dvd_features: torch.Tensor | None = field(default=None, repr=False)
+    dvd_features_encoder: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._dvd: tuple[str, Any, Any] | None = None  # (dvd_path, feature encoder, DVDLibraryScorer)
@@ -305,6 +308,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
             state.update(self.library.index.to_state())
         if self.dvd_features is not None:
             state["library_dvd_features"] = self.dvd_features
+            if self.dvd_features_encoder:
+                fingerprint = np.frombuffer(self.dvd_features_encoder.encode(), dtype=np.uint8).copy()
+                state["library_dvd_features_encoder"] = torch.from_numpy(fingerprint)
         return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -323,6 +329,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self._check_library_dim(library)
         self.library = library
         self.dvd_features = state.get("library_dvd_features")
+        saved = state.get("library_dvd_features_encoder")
+        self.dvd_features_encoder = bytes(saved.numpy().tobytes()).decode() if saved is not None else None
         self._dvd = None
         self._cache.clear()
 
@@ -380,6 +388,11 @@ class ViPPromptRetrievalStep(ProcessorStep):
                     "train it with --policy.dvd_path=<train_encoder output> (the features are computed then)."
                 )
             features_encoder, dvd = load_dvd(dvd_path)
+            if self.dvd_features_encoder and features_encoder.fingerprint() != self.dvd_features_encoder:
+                raise ValueError(
+                    f"The library's DVD features were computed by another feature encoder than '{dvd_path}/backbone_cosine' "
+                    "(its weights differ): use the --policy.dvd_path the policy was trained with."
+                )
             self._dvd = (dvd_path, features_encoder, DVDLibraryScorer(dvd, self.dvd_features))
         return self._dvd[1], self._dvd[2]
 
@@ -446,8 +459,11 @@ def load_dvd(dvd_path: str | None):
     return features_encoder, DVDSimilarity.from_pretrained(root / "dvd", features_encoder.embedding_dim)
 
 
-def dvd_library_features(dataset_meta: Any, dvd_path: str, library: EmbeddingLibrary) -> torch.Tensor:
-    """f^b(x^r_i) (N, R) of every library episode, in library row order, read from the dataset's first camera."""
+def dvd_library_features(
+    dataset_meta: Any, dvd_path: str, library: EmbeddingLibrary
+) -> tuple[torch.Tensor, str]:
+    """f^b(x^r_i) (N, R) of every library episode, in library row order, read from the dataset's first camera,
+    and the fingerprint of the feature encoder that computed them."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from lerobot_vip.episode_video import compute_episode_embeddings
@@ -457,7 +473,7 @@ def dvd_library_features(dataset_meta: Any, dvd_path: str, library: EmbeddingLib
     camera_key = dataset.meta.camera_keys[0]
     episodes = [int(e) for e in library.episode_index.tolist()]
     features = compute_episode_embeddings(dataset, features_encoder, camera_key, episodes)
-    return torch.from_numpy(features)
+    return torch.from_numpy(features), features_encoder.fingerprint()
 
 
 def _batch_size(observation: dict[str, Any]) -> int:
@@ -512,7 +528,7 @@ def make_vip_pre_post_processors(
     dataset_meta = (
         dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
     )
-    library, dvd_features = None, None
+    library, dvd_features, dvd_features_encoder = None, None, None
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
         library = build_library_from_dataset_meta(
@@ -525,7 +541,7 @@ def make_vip_pre_post_processors(
         )
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
         if config.dvd_path:
-            dvd_features = dvd_library_features(dataset_meta, config.dvd_path, library)
+            dvd_features, dvd_features_encoder = dvd_library_features(dataset_meta, config.dvd_path, library)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
         knn_k=config.knn_k,
@@ -541,6 +557,7 @@ def make_vip_pre_post_processors(
         knn_smoothing=config.knn_smoothing,
         library=library,
         dvd_features=dvd_features,
+        dvd_features_encoder=dvd_features_encoder,
     )
     retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint
     s = make_default_policy_processor_steps(config, dataset_stats)

@@ -89,3 +89,35 @@ def test_dvd_needs_its_discriminator_and_the_librarys_features(
     step.similarity, step.dvd_path = "dvd", str(dvd_dir)
     with pytest.raises(ValueError, match="train it with --policy.dvd_path"):
         step.embedding_for_task(None)
+
+
+def test_features_from_another_feature_encoder_are_refused(
+    tmp_path, tiny_dataset, encoder_dir, dvd_dir, prompt_dir
+):
+    """The saved features carry the fingerprint of the encoder that computed them; another dvd_path's encoder of
+    the same width is refused instead of ranking with mismatched features."""
+    import shutil
+
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    config = _config(
+        tiny_dataset, similarity="dvd", dvd_path=str(dvd_dir), encoder_path=str(encoder_dir),
+        prompt_video=str(prompt_dir / "down.npy"),
+    )  # fmt: skip
+    pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
+    step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+    loaded = ViPPromptRetrievalStep(embedding_dim=step.embedding_dim, similarity="dvd", knn_k="3")
+    loaded.load_state_dict(step.state_dict())
+    assert loaded.dvd_features_encoder == step.dvd_features_encoder
+    other = tmp_path / "other"
+    shutil.copytree(dvd_dir / "dvd", other / "dvd")
+    same_width = PixelStatsEncoderConfig(
+        embedding_dim=step.dvd_features.shape[1], num_frames=4, image_size=16, grid_size=4
+    )
+    PixelStatsEncoder(same_width).save_pretrained(other / "backbone_cosine")
+    loaded.dvd_path, loaded.prompt_video = str(other), str(prompt_dir / "down.npy")
+    loaded.use_policy_settings, loaded._policy_settings = False, {}
+    with pytest.raises(ValueError, match="another feature encoder"):
+        loaded.embedding_for_task(None)
+    loaded.dvd_path = str(dvd_dir)  # the one it was trained with works
+    assert loaded.embedding_for_task(None).shape == (step.embedding_dim,)

@@ -197,6 +197,16 @@ class VideoEncoder(nn.Module, ABC):
             return np.zeros((0, self.embedding_dim), dtype=np.float32)
         return torch.cat(out).numpy().astype(np.float32)
 
+    def fingerprint(self) -> str:
+        """A hash of the encoder's config and weights (16 hex digits): what it embedded can be checked later."""
+        import hashlib
+
+        digest = hashlib.sha256(repr(sorted(self.config.__dict__.items())).encode())
+        for name, tensor in sorted(self.state_dict().items()):
+            digest.update(name.encode())
+            digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        return digest.hexdigest()[:16]
+
     # --- persistence -------------------------------------------------------------------------------------
     def save_pretrained(self, directory: str | Path) -> Path:
         directory = Path(directory)
