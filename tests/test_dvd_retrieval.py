@@ -44,15 +44,21 @@ def _config(tiny_dataset, **kwargs) -> ViPConfig:
     return vip_config_for_dataset(tiny_dataset, **{"knn_k": "3", **kwargs})
 
 
-def test_dvd_retrieval_hands_over_the_mean_of_the_top_k_by_discriminator(
-    tmp_path, tiny_dataset, encoder_dir, dvd_dir, prompt_dir, pixel_encoder
-):
+@pytest.fixture(scope="module")
+def dvd_pipeline(tiny_dataset, encoder_dir, dvd_dir, prompt_dir):
+    """(config, preprocessor, its retrieval step) of a similarity="dvd" policy built from the tiny dataset."""
     config = _config(
         tiny_dataset, similarity="dvd", dvd_path=str(dvd_dir), encoder_path=str(encoder_dir),
         prompt_video=str(prompt_dir / "down.npy"),
     )  # fmt: skip
     pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
-    step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+    return config, pre, next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+
+
+def test_dvd_retrieval_hands_over_the_mean_of_the_top_k_by_discriminator(
+    tmp_path, tiny_dataset, dvd_pipeline, dvd_dir, prompt_dir, pixel_encoder
+):
+    config, pre, step = dvd_pipeline
     # The library's backbone features are f^b of each episode, in library row order.
     expected_features = compute_episode_embeddings(tiny_dataset, pixel_encoder, "observation.image")
     np.testing.assert_allclose(step.dvd_features.numpy(), expected_features, atol=1e-6)
@@ -91,21 +97,14 @@ def test_dvd_needs_its_discriminator_and_the_librarys_features(
         step.embedding_for_task(None)
 
 
-def test_features_from_another_feature_encoder_are_refused(
-    tmp_path, tiny_dataset, encoder_dir, dvd_dir, prompt_dir
-):
+def test_features_from_another_feature_encoder_are_refused(tmp_path, dvd_pipeline, dvd_dir, prompt_dir):
     """The saved features carry the fingerprint of the encoder that computed them; another dvd_path's encoder of
     the same width is refused instead of ranking with mismatched features."""
     import shutil
 
     from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
 
-    config = _config(
-        tiny_dataset, similarity="dvd", dvd_path=str(dvd_dir), encoder_path=str(encoder_dir),
-        prompt_video=str(prompt_dir / "down.npy"),
-    )  # fmt: skip
-    pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
-    step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
+    _, _, step = dvd_pipeline
     loaded = ViPPromptRetrievalStep(embedding_dim=step.embedding_dim, similarity="dvd", knn_k="3")
     loaded.load_state_dict(step.state_dict())
     assert loaded.dvd_features_encoder == step.dvd_features_encoder
