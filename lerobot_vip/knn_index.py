@@ -246,7 +246,14 @@ class FaissIndex:
 
     @property
     def bytes_per_entry(self) -> float:
-        return len(_faiss().serialize_index(self._index)) / max(1, self.spec.size)
+        """The index's memory per library entry: codes and ids in the cells plus the coarse centroids (IVF), or
+        the raw keys (flat); counted from the structure, not by serialising a copy (5 GB at 10^7)."""
+        index = self._index
+        if hasattr(index, "invlists"):
+            total = index.ntotal * (index.code_size + 8) + index.nlist * self.spec.dim * 4
+        else:
+            total = index.ntotal * self.spec.dim * 4
+        return total / max(1, self.spec.size)
 
 
 class KeyChunks:
