@@ -11,7 +11,11 @@ export TOKENIZERS_PARALLELISM ?= false
 $(VENV)/.complete: requirements.lock pyproject.toml scripts/setup_venv.sh
 	./scripts/setup_venv.sh
 
+# The cached environment is shared by every clone with this lock file and its editable install points at
+# the clone that ran setup last: re-point it here when it points elsewhere (seconds).
 venv: $(VENV)/.complete
+	@(cd / && $(CURDIR)/$(PY) -c "import os, sys, lerobot_vip; sys.exit(os.path.dirname(os.path.dirname(os.path.realpath(lerobot_vip.__file__))) != os.path.realpath('$(CURDIR)'))") 2>/dev/null \
+		|| ./scripts/setup_venv.sh
 
 test: venv
 	$(PY) -m pytest -q tests
