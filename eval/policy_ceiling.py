@@ -34,17 +34,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from lerobot.configs import PipelineFeatureType, PolicyFeature
-from lerobot.lerobot_types import EnvTransition, TransitionKey
-from lerobot.processor import ProcessorStep
 
 from eval.provenance import provenance, write_result
+from eval.rollouts import SavedPolicy
 from eval.translation_precision import library_separability
 from lerobot_vip.episode_values import VALUE_AGGREGATES
 
@@ -56,33 +53,6 @@ EVAL_SEED = 3_000_000
 
 class ConditionError(ValueError):
     """A condition the library cannot serve (too few positives or negatives)."""
-
-
-@dataclass
-class FixedConditioningStep(ProcessorStep):
-    """Writes one fixed conditioning into every observation of the batch, before ViP's retrieval step (which
-    then passes it through) and normalisation (which treats it like a training embedding): e^r (D,) and, for
-    the key/value design, the value (V,). In-memory only: it is inserted into a loaded pipeline for an
-    evaluation and never saved with a checkpoint."""
-
-    conditioning: dict[str, torch.Tensor] | None = None
-
-    def __call__(self, transition: EnvTransition) -> EnvTransition:
-        if not self.conditioning:
-            raise ValueError(
-                "FixedConditioningStep.conditioning is not set: assign {observation key: (D,) vector} first."
-            )
-        observation = dict(transition[TransitionKey.OBSERVATION])
-        # the batch size from any batched tensor (states (B, S), images (B, C, H, W)); they are batched here
-        state = next(v for v in observation.values() if isinstance(v, torch.Tensor) and v.ndim >= 2)
-        for key, vector in self.conditioning.items():
-            observation[key] = vector.to(state.device).expand(state.shape[0], -1).clone()
-        return {**transition, TransitionKey.OBSERVATION: observation}
-
-    def transform_features(
-        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
-    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
-        return features
 
 
 def condition_rows(
@@ -166,54 +136,23 @@ def evaluate_checkpoint(
     seed: int = EVAL_SEED,
     draw_seed: int = 0,
     k: int | None = None,
-    n_envs: int = 1,
     value_aggregate: str | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
-    from lerobot.configs import PreTrainedConfig
-    from lerobot.envs.factory import make_env, make_env_config, make_env_pre_post_processors
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-    from lerobot.scripts.lerobot_eval import eval_policy
-
     from lerobot_vip.embedding_library import KnnK
-    from lerobot_vip.processor_vip import ViPPromptRetrievalStep
 
-    if not (Path(checkpoint) / "config.json").is_file():
-        raise FileNotFoundError(
-            f"--checkpoint '{checkpoint}' is not a ViP checkpoint folder (no config.json): pass "
-            "<train output>/checkpoints/last/pretrained_model."
-        )
-    config = PreTrainedConfig.from_pretrained(checkpoint)
-    config.pretrained_path = checkpoint
-    config.device = "cpu"
-    if value_aggregate is not None:  # reaches the saved preprocessor like a CLI override of lerobot-eval
-        config.value_aggregate = value_aggregate
-    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
-    pre, post = make_pre_post_processors(config, pretrained_path=str(checkpoint))
-    retrieval_index = next(i for i, s in enumerate(pre.steps) if isinstance(s, ViPPromptRetrievalStep))
-    retrieval = pre.steps[retrieval_index]
+    overrides = {"value_aggregate": value_aggregate} if value_aggregate is not None else {}
+    saved = SavedPolicy(checkpoint, overrides)
+    config, retrieval = saved.config, saved.retrieval
+    if retrieval is None:
+        raise ValueError(f"'{checkpoint}' is a {config.type} policy: the policy ceiling needs a ViP checkpoint.")
     library = retrieval.library
-    fixed = FixedConditioningStep()
-    pre.steps.insert(retrieval_index, fixed)
     successes = library_outcomes(dataset, library.episode_index)
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
     rng = np.random.default_rng(draw_seed)
 
     cells = []
     for task in tasks:
-        env_cfg = make_env_config(
-            "vip_tabletop",
-            task=task,
-            variant=variant,
-            observation_height=config.input_features["observation.image"].shape[1]
-            if "observation.image" in config.input_features
-            else 96,
-            observation_width=config.input_features["observation.image"].shape[2]
-            if "observation.image" in config.input_features
-            else 96,
-        )
-        env = make_env(env_cfg, n_envs=n_envs)["vip_tabletop"][0]
-        env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=config)
         for condition in conditions:
             draws_rows = condition_rows(
                 condition, task, successes[task], k, draws, rng, library_name=str(dataset)
@@ -224,12 +163,10 @@ def evaluate_checkpoint(
             for rows, episode_ids in zip(draws_rows, per_draw, strict=True):
                 if len(episode_ids) == 0:
                     continue
-                fixed.conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
-                info = eval_policy(
-                    env, policy, env_pre, env_post, pre, post, n_episodes=len(episode_ids),
-                    start_seed=seed + int(episode_ids[0]),
-                )  # fmt: skip
-                results += [bool(e["success"]) for e in info["per_episode"]]
+                conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
+                results += saved.rollout(
+                    task, variant, len(episode_ids), seed + int(episode_ids[0]), conditioning
+                )["successes"]
             cells.append(
                 {
                     "variant": variant,
@@ -254,7 +191,7 @@ def evaluate_checkpoint(
                 f"({len(results)} episodes, {len(draws_rows)} draws, {cells[-1]['seconds']:.0f} s)",
                 flush=True,
             )
-        env.close()
+    saved.close()
     return {
         "checkpoint": str(checkpoint),
         "dataset": str(dataset),

@@ -26,7 +26,9 @@ from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
 from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
-POLICY_SIMILARITIES = (*SIMILARITIES, "dvd")  # "dvd": the pair discriminator ranks the library
+# "dvd": the pair discriminator ranks the library; "none": no translation, the policy is conditioned on the
+# prompt's own embedding e^h (the paper's "Human video as input" baseline, out of the training distribution)
+POLICY_SIMILARITIES = (*SIMILARITIES, "dvd", "none")
 
 
 @PreTrainedConfig.register_subclass("vip")
@@ -64,7 +66,9 @@ class ViPConfig(PreTrainedConfig):
         similarity: d in the k-NN search ("cosine" as in the paper, or "dot"), or "dvd": the DVD-style pair
             discriminator of ``dvd_path`` scores the prompt against every library episode's backbone features
             (precomputed when the processors are built, saved with the library) and the top k by logit are
-            averaged (issue 10; the paper's "ViP (DVD similarity)" row).
+            averaged (issue 10; the paper's "ViP (DVD similarity)" row). "none" skips the translation: the policy
+            is handed the prompt's own embedding e^h = f_theta(x^h) (the paper's "Human video as input" baseline;
+            paper design only).
         dvd_path: a ``train_encoder`` output folder holding ``dvd/`` (the discriminator) and
             ``backbone_cosine/`` (its feature encoder f^b); with it the library also stores f^b(x^r_i).
         index: how the library is searched: "auto" (exact up to 200k episodes, a FAISS IVF index above),

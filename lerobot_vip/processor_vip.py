@@ -96,8 +96,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
     Attributes:
         embedding_dim: D, the policy's embedding size (checked against library and encoder).
         knn_k: "1%" (fraction of the library), "0.01" or a count "10".
-        similarity: "cosine" or "dot" (k-NN over the library's keys), or "dvd" (``dvd_path``'s discriminator
-            ranks the library by its saved backbone features ``dvd_features``).
+        similarity: "cosine" or "dot" (k-NN over the library's keys), "dvd" (``dvd_path``'s discriminator
+            ranks the library by its saved backbone features ``dvd_features``), or "none" (no translation: the
+            prompt's own embedding e^h, the paper's "Human video as input" baseline).
         dvd_path: train_encoder output folder with ``dvd/`` and ``backbone_cosine/`` (see ViPConfig).
         index: library search, "auto" / "exact" / a FAISS kind (``knn_index.INDEX_KINDS``); a built index is
             saved in the step's state and reloaded as it is.
@@ -221,6 +222,14 @@ class ViPPromptRetrievalStep(ProcessorStep):
             return self.conditioning_for_rows(scorer.top_k(features, k), s)
         encoder = self._get_encoder(s["encoder_path"])
         prompt_embedding = torch.from_numpy(_encode_prompt(encoder, video_path))
+        if s["similarity"] == "none":  # "Human video as input": e^h itself, no library
+            if self.design != "paper":
+                raise ValueError(
+                    "similarity='none' (the prompt's own embedding as the conditioning) works with the paper design "
+                    f"only: this checkpoint's design is {self.design!r}, whose policy needs a retrieved episode's value."
+                )
+            logger.info("ViP: prompt %s -> its own embedding (no translation)", video_path)
+            return {OBS_VIDEO_EMBEDDING: prompt_embedding}
         k = KnnK.parse(s["knn_k"]).resolve(len(library))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
         return self.conditioning_for_rows(library.topk_set(prompt_embedding, k), s)
@@ -373,7 +382,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "The ViP preprocessor has no embedding library: build the processors with the training dataset's "
                 "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
             )
-        if similarity == "dvd":  # the discriminator ranks the rows; the keys' own search is not used
+        if similarity in ("dvd", "none"):  # the discriminator ranks the rows / no search: the keys' own search unused
             return self.library
         if self.library.similarity != similarity:
             self.library = self.library.with_similarity(similarity)
@@ -435,9 +444,9 @@ def _batched_embedding(transition: EnvTransition, observation: dict[str, Any]) -
 
 
 def search_similarity(similarity: str) -> str:
-    """The similarity of the library's own key search: "dvd" ranks with the discriminator and keeps cosine
-    keys (used by knn_smoothing and the medoid)."""
-    return "cosine" if similarity == "dvd" else similarity
+    """The similarity of the library's own key search: "dvd" ranks with the discriminator and "none" does not
+    search; both keep cosine keys (used by knn_smoothing and the medoid)."""
+    return "cosine" if similarity in ("dvd", "none") else similarity
 
 
 def _encode_prompt(encoder, video_path: str | Path):

@@ -89,7 +89,7 @@ def test_conditions_run_through_lerobot_rollout(tabletop_checkpoint):
 
 def test_a_folder_that_is_no_checkpoint_is_named(tmp_path, tabletop_checkpoint):
     _, play = tabletop_checkpoint
-    with pytest.raises(FileNotFoundError, match="not a ViP checkpoint folder"):
+    with pytest.raises(FileNotFoundError, match="not a saved policy folder"):
         evaluate_checkpoint(tmp_path, play, 1, ("close_drawer",), ["random"], episodes=1, draws=1)
 
 

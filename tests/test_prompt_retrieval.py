@@ -51,6 +51,20 @@ def test_prompt_video_gives_the_knn_mean(library, encoder_dir, prompt_dir, pixel
         torch.testing.assert_close(row, expected)
 
 
+def test_similarity_none_hands_the_prompts_own_embedding(library, encoder_dir, prompt_dir, pixel_encoder):
+    """The paper's "Human video as input" baseline: e^h itself, not a library translation."""
+    step = make_step(library, encoder_dir, prompt_video=str(prompt_dir / "right.npy"), similarity="none")
+    out = run(step, observation(batch=2))
+    prompt_embedding = torch.from_numpy(pixel_encoder.encode(np.load(prompt_dir / "right.npy")))
+    for row in out[OBS_VIDEO_EMBEDDING]:
+        torch.testing.assert_close(row, prompt_embedding)
+    assert not torch.allclose(prompt_embedding, library.translate(prompt_embedding, 2))
+    with pytest.raises(ValueError, match="paper design only|works with the paper design"):
+        make_step(
+            library, encoder_dir, prompt_video=str(prompt_dir / "right.npy"), similarity="none", design="key_value"
+        ).translate_video(prompt_dir / "right.npy")
+
+
 def test_retrieval_finds_episodes_of_the_prompted_kind(library, encoder_dir, prompt_dir):
     """The tiny dataset alternates two kinds of motion (even episodes right, odd down)."""
     step = make_step(library, encoder_dir, prompt_set=str(prompt_dir / "prompts.json"))
