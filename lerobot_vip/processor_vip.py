@@ -213,26 +213,34 @@ class ViPPromptRetrievalStep(ProcessorStep):
     ) -> dict[str, torch.Tensor]:
         """Encode a prompt video and return what its k-NN retrieval in the library hands the policy."""
         s = s or self.settings()
-        library = self._require_library(s["similarity"])
-        if s["similarity"] == "dvd":
-            features_encoder, scorer = self._get_dvd(s["dvd_path"])
-            features = torch.from_numpy(_encode_prompt(features_encoder, video_path))  # f^b(x^h) (R,)
-            k = KnnK.parse(s["knn_k"]).resolve(len(library))
-            logger.info("ViP: prompt %s -> DVD top %d of %d library episodes", video_path, k, len(library))
-            return self.conditioning_for_rows(scorer.top_k(features, k), s)
-        encoder = self._get_encoder(s["encoder_path"])
-        prompt_embedding = torch.from_numpy(_encode_prompt(encoder, video_path))
         if s["similarity"] == "none":  # "Human video as input": e^h itself, no library
             if self.design != "paper":
                 raise ValueError(
                     "similarity='none' (the prompt's own embedding as the conditioning) works with the paper design "
                     f"only: this checkpoint's design is {self.design!r}, whose policy needs a retrieved episode's value."
                 )
+            encoder = self._get_encoder(s["encoder_path"])
             logger.info("ViP: prompt %s -> its own embedding (no translation)", video_path)
-            return {OBS_VIDEO_EMBEDDING: prompt_embedding}
+            return {OBS_VIDEO_EMBEDDING: torch.from_numpy(_encode_prompt(encoder, video_path))}
+        return self.conditioning_for_rows(self.retrieve_rows(video_path, s), s)
+
+    def retrieve_rows(self, video_path: str | Path, s: dict[str, Any] | None = None) -> torch.Tensor:
+        """The (k,) library rows a prompt video retrieves: the top k by d(f_theta(x^h), e^r_i), or by the DVD
+        discriminator's logit on backbone features for similarity="dvd"."""
+        s = s or self.settings()
+        library = self._require_library(s["similarity"])
         k = KnnK.parse(s["knn_k"]).resolve(len(library))
+        if s["similarity"] == "dvd":
+            features_encoder, scorer = self._get_dvd(s["dvd_path"])
+            features = torch.from_numpy(_encode_prompt(features_encoder, video_path))  # f^b(x^h) (R,)
+            logger.info("ViP: prompt %s -> DVD top %d of %d library episodes", video_path, k, len(library))
+            return scorer.top_k(features, k)
+        if s["similarity"] == "none":
+            raise ValueError("similarity='none' retrieves nothing: the prompt's own embedding is the conditioning.")
+        encoder = self._get_encoder(s["encoder_path"])
+        prompt_embedding = torch.from_numpy(_encode_prompt(encoder, video_path))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
-        return self.conditioning_for_rows(library.topk_set(prompt_embedding, k), s)
+        return library.topk_set(prompt_embedding, k)
 
     def conditioning_for_rows(
         self, rows: torch.Tensor, s: dict[str, Any] | None = None

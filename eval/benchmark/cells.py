@@ -1,0 +1,95 @@
+"""The benchmark's results, one JSON file per cell, so a killed run loses at most the cell in progress.
+
+A cell is one measured number: a row (method), a variant, a task, a training seed and, for prompted rows, a
+tier and a prompt. ``CellStore`` writes each cell atomically (``.tmp`` then rename) under ``<out>/cells/``
+and skips cells already there; ``<out>/benchmark.json`` records the size and the benchmark's version, and a
+rerun into the same folder with another size or version is refused instead of mixing results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+# Bump when a cell's meaning changes (seeds, protocol, row definitions): old results are then refused.
+BENCHMARK_VERSION = 1
+
+
+class BenchmarkMismatchError(RuntimeError):
+    """An output folder that holds another size's or another version's results."""
+
+
+def cell_id(row: str, variant: int, task: str, seed: int | None = None, tier: str = "", prompt: int | None = None) -> str:
+    """A cell's file stem: ``vip/v1/s0/close_drawer/wild/p0`` (parts that do not apply are left out)."""
+    parts = [row, f"v{variant}"]
+    if seed is not None:
+        parts.append(f"s{seed}")
+    parts.append(task)
+    if tier:
+        parts.append(tier)
+    if prompt is not None:
+        parts.append(f"p{prompt}")
+    return "/".join(parts)
+
+
+class CellStore:
+    """``<out>/cells/<cell id>.json``, written once each."""
+
+    def __init__(self, out: Path, size_name: str, size_config: dict):
+        self.out = Path(out)
+        self.root = self.out / "cells"
+        manifest = self.out / "benchmark.json"
+        wanted = {"benchmark_version": BENCHMARK_VERSION, "size": size_name, "size_config": size_config}
+        if manifest.exists():
+            have = json.loads(manifest.read_text())
+            if have != wanted:
+                what = (
+                    f"size {have.get('size')!r}"
+                    if have.get("size") != size_name
+                    else f"benchmark version {have.get('benchmark_version')}"
+                    if have.get("benchmark_version") != BENCHMARK_VERSION
+                    else "another configuration of this size"
+                )
+                raise BenchmarkMismatchError(
+                    f"'{self.out}' holds results of {what}, not of size {size_name!r} at benchmark version "
+                    f"{BENCHMARK_VERSION}: pass another --out, or move that folder away to start over."
+                )
+        else:
+            self.out.mkdir(parents=True, exist_ok=True)
+            _atomic_write(manifest, wanted)
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def path(self, cid: str) -> Path:
+        return self.root / f"{cid}.json"
+
+    def get(self, cid: str) -> dict | None:
+        path = self.path(cid)
+        return json.loads(path.read_text()) if path.exists() else None
+
+    def get_or_run(self, cid: str, measure: Callable[[], dict[str, Any]]) -> dict:
+        """The stored cell, or ``measure()`` stored as the cell (with its id and the benchmark version)."""
+        cell = self.get(cid)
+        if cell is None:
+            cell = {"cell": cid, "benchmark_version": BENCHMARK_VERSION, **measure()}
+            _atomic_write(self.path(cid), cell)
+        return cell
+
+    def all_cells(self) -> list[dict]:
+        cells = [json.loads(p.read_text()) for p in sorted(self.root.rglob("*.json"))]
+        stale = [c["cell"] for c in cells if c.get("benchmark_version") != BENCHMARK_VERSION]
+        if stale:
+            raise BenchmarkMismatchError(
+                f"{len(stale)} cells under '{self.root}' come from another benchmark version (e.g. {stale[0]}): "
+                "move them away and rerun."
+            )
+        return cells
+
+
+def _atomic_write(path: Path, payload: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=1))
+    os.replace(tmp, path)

@@ -1,0 +1,241 @@
+"""REPORT.md (and its plots) from a benchmark's results.json alone: ``python -m eval.benchmark.report DIR``.
+
+Tables in the paper's layout (Table II: methods x variants with the average; then per task, with the
+controls beside every number), the paper's numbers beside ours, the k ablation (the paper's Fig. 4), time
+per episode, and where the pipeline loses (translation precision against success and the oracle).
+Numbers are success % averaged over tasks, prompts and episodes; "(sd)" is the spread over training
+seeds, shown where there are at least two.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from eval.benchmark.cells import BENCHMARK_VERSION, BenchmarkMismatchError
+
+# The paper's Table II (TableTop, no paired data): success % per env and the average.
+PAPER_TABLE_II = {
+    "random_play": ([25.6, 25.1, 22.2, 18.2], 22.8),
+    "human_video_as_input": ([22.7, 32.9, 11.2, 14.3], 20.3),
+    "vip_cosine": ([36.9, 66.4, 39.3, 36.4], 44.8),
+    "vip_dvd": ([50.8, 67.3, 72.6, 53.4], 61.0),
+    "vip": ([79.9, 77.9, 70.6, 56.9], 71.3),
+}
+LABELS = {
+    "random_play": "Random (random play on the evaluation seeds)",
+    "vip_random": "ViP (Random)",
+    "vip_oracle": "ViP (Oracle, k)",
+    "human_video_as_input": "Human video as input",
+    "vip_cosine": "ViP (Cosine distance in repr. space)",
+    "vip_dvd": "ViP (DVD similarity)",
+    "vip": "ViP (Ours)",
+    "act_play": "LeRobot ACT, play data (no task: lower reference)",
+    "diffusion_play": "LeRobot Diffusion, play data (no task: lower reference)",
+    "act_expert": "LeRobot ACT, per-task labelled expert demos (upper reference, not zero-shot)",
+    "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
+}
+PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip")
+
+
+def load_results(path: Path) -> dict:
+    results = json.loads(Path(path).read_text())
+    if results.get("benchmark_version") != BENCHMARK_VERSION:
+        raise BenchmarkMismatchError(
+            f"'{path}' was made by benchmark version {results.get('benchmark_version')}, this code reports version "
+            f"{BENCHMARK_VERSION}: rerun the benchmark into a new --out (its cells are not comparable)."
+        )
+    return results
+
+
+def _mean_sd(cells: list[dict]) -> tuple[float | None, float | None, int, int]:
+    """(mean %, sd % over seeds or None, seeds, episodes) of the cells that have a success."""
+    cells = [c for c in cells if c.get("success") is not None]
+    if not cells:
+        return None, None, 0, 0
+    by_seed = defaultdict(list)
+    for c in cells:
+        by_seed[c.get("seed")].append(c["success"])
+    means = [100 * float(np.mean(v)) for v in by_seed.values()]
+    sd = float(np.std(means, ddof=1)) if len(means) >= 2 else None
+    return float(np.mean(means)), sd, len(by_seed), sum(c["episodes"] for c in cells)
+
+
+def _fmt(mean: float | None, sd: float | None) -> str:
+    if mean is None:
+        return "—"
+    return f"{mean:.1f}" + (f" ({sd:.1f})" if sd is not None else "")
+
+
+def select(cells: list[dict], **where) -> list[dict]:
+    return [c for c in cells if all(c.get(k) == v for k, v in where.items())]
+
+
+def build_report(results: dict, out: Path) -> str:
+    from eval.benchmark.plots import line_plot, scatter_plot
+
+    cells, size = results["cells"], results["size_config"]
+    variants, tasks, held_out = size["variants"], size["tasks"], size["held_out_tasks"]
+    rows_run = {c["row"] for c in cells}
+    lines = [
+        f"# ViP benchmark report (size {results['size']})",
+        "",
+        f"Made by `{results['provenance']['command']}` on {results['provenance']['machine']} "
+        f"({', '.join(f'{k} {v}' for k, v in results['provenance']['versions'].items())}); "
+        f"{results.get('minutes', float('nan')):.0f} min. Regenerate this file from results.json alone: "
+        f"`python -m eval.benchmark.report {out}`.",
+        "",
+        f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
+        f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed); training seeds "
+        f"{size['seeds']}; play library {size['play_episodes']} random-play episodes per variant; ViP "
+        f"{size['train_steps']} steps, batch {size['batch_size']}. Every row of a (variant, task) runs on the same "
+        "evaluation seeds. Zero-shot: the encoders saw human videos only and ViP never saw a task label.",
+    ]
+    lines += [f"Note: {n}." for n in size.get("notes", [])]
+
+    # --- Table II ---------------------------------------------------------------------------------
+    for tier in size["tiers"]:
+        lines += ["", f"## Table II layout: human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}",
+                  "", "Success % over the paper's three tasks (sd over training seeds); the paper's numbers in "
+                  "the last columns.", "",
+                  "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg | paper avg | paper per env |",
+                  "|---|" + "---|" * (len(variants) + 3)]  # fmt: skip
+        for row in ("random_play", "vip_random", "vip_oracle", *PROMPTED):
+            if row not in rows_run:
+                continue
+            where = {"tier": tier} if row in PROMPTED else {}
+            per_env = [_mean_sd([c for c in select(cells, row=row, variant=v, **where) if c["task"] in tasks])
+                       for v in variants]  # fmt: skip
+            avg = _mean_sd([c for c in select(cells, row=row, **where) if c["task"] in tasks])
+            paper = PAPER_TABLE_II.get(row)
+            lines.append(
+                f"| {LABELS[row]} | " + " | ".join(_fmt(m, s) for m, s, _, _ in per_env)
+                + f" | {_fmt(avg[0], avg[1])} | {paper[1] if paper else '—'} | "
+                + (" / ".join(str(x) for x in paper[0]) if paper else "—") + " |"
+            )
+
+    # --- per task, with the controls beside ------------------------------------------------------
+    def per_task_tables(task_list: list[str], title: str) -> None:
+        controls = [r for r in ("random_play", "vip_random", "vip_oracle") if r in rows_run]
+        prompted = [(r, t) for r in PROMPTED if r in rows_run for t in size["tiers"]]
+        refs = [r for r in ("act_play", "diffusion_play", "act_expert", "diffusion_expert") if r in rows_run]
+        short = {"random_play": "random play", "vip_random": "ViP (Random)", "vip_oracle": "ViP (Oracle, k)",
+                 "human_video_as_input": "human video as input", "vip_cosine": "cosine", "vip_dvd": "DVD",
+                 "vip": "ours", "act_play": "ACT play", "diffusion_play": "Diffusion play",
+                 "act_expert": "ACT expert", "diffusion_expert": "Diffusion expert"}  # fmt: skip
+        header = ([short[c] for c in controls] + [f"{short[r]}, {t}" for r, t in prompted]
+                  + ["precision ours (" + " / ".join(size["tiers"]) + "), base rate"])  # fmt: skip
+        lines.extend(["", f"## {title}", "",
+                      "ViP rows and their controls; precision = translation precision of ours (share of the k "
+                      "retrieved play episodes that do the task) beside the library's base rate.", "",
+                      "| variant | task | " + " | ".join(header) + " |", "|---|---|" + "---|" * len(header)])  # fmt: skip
+        for v in variants:
+            for task in task_list:
+                vals = [_fmt(*_mean_sd(select(cells, row=c, variant=v, task=task))[:2]) for c in controls]
+                vals += [_fmt(*_mean_sd(select(cells, row=r, variant=v, task=task, tier=t))[:2]) for r, t in prompted]
+                ours = [select(cells, row="vip", variant=v, task=task, tier=t) for t in size["tiers"]]
+                base = next((c["library_base_rate"] for o in ours for c in o), None)
+                vals.append(" / ".join(
+                    f"{np.mean([c['translation_precision'] for c in o]):.2f}" if o else "—" for o in ours
+                ) + (f", {base:.2f}" if base is not None else ""))  # fmt: skip
+                lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")
+        if refs:
+            lines.extend(["", "LeRobot's policies on the same variant and seeds: trained on the same unlabelled play "
+                          "data (they cannot know the task), and per task on labelled scripted-expert demos (not "
+                          "zero-shot: the single-task upper reference).", "",
+                          "| variant | task | " + " | ".join(short[r] for r in refs) + " |",
+                          "|---|---|" + "---|" * len(refs)])  # fmt: skip
+            for v in variants:
+                for task in task_list:
+                    vals = [_fmt(*_mean_sd(select(cells, row=r, variant=v, task=task))[:2]) for r in refs]
+                    lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")
+
+    per_task_tables(tasks, "Per task, with the controls (success %)")
+    if held_out:
+        per_task_tables(held_out, "Held-out tasks (no paper counterpart; push_cup_left and turn_faucet_left share "
+                                  "one human class)")  # fmt: skip
+    seps = [c for c in cells if c["row"] == "separability"]
+    if seps:
+        lines += ["", "## Robot-side separability of each library", "",
+                  "Mean pairwise cosine of the play embeddings and, per task, the self-kNN precision (a positive "
+                  "episode's nearest library neighbours that are positive too) against the base rate.", "",
+                  "| library | variant | seed | mean pairwise cosine | " + " | ".join(tasks) + " |",
+                  "|---|---|---|---|" + "---|" * len(tasks)]  # fmt: skip
+        for c in seps:
+            sep = c["separability"]
+            lines.append(f"| {c['library_of']} | {c['variant']} | {c['seed']} | {sep['mean_pairwise_cosine']:.2f} | "
+                         + " | ".join(f"{sep[t]['precision']:.2f} ({sep[t]['base_rate']:.2f})" for t in tasks) + " |")  # fmt: skip
+
+    # --- the k ablation (Fig. 4) -------------------------------------------------------------------
+    k_rows = sorted({c["row"] for c in cells if c["row"].startswith("vip_k")},
+                    key=lambda r: min(c["k"] for c in select(cells, row=r)))  # fmt: skip
+    if k_rows:
+        lines += ["", "## The k ablation (the paper's Fig. 4; wild prompts, the paper's tasks)", "",
+                  "| k | k in episodes | success % | translation precision |", "|---|---|---|---|"]  # fmt: skip
+        points = []
+        for row in k_rows:
+            ks = [c for c in select(cells, row=row) if c["task"] in tasks]
+            mean, sd, _, _ = _mean_sd(ks)
+            prec = float(np.mean([c["translation_precision"] for c in ks]))
+            lines.append(f"| {row.removeprefix('vip_k')} | {ks[0]['k']} | {_fmt(mean, sd)} | {prec:.2f} |")
+            points.append((ks[0]["k"], mean))
+        png = line_plot(points, out / "k_ablation.png", "k (library episodes averaged)", "success %",
+                        "ViP success vs k (wild prompts)")  # fmt: skip
+        lines += ["", f"![k ablation]({png.name})"]
+
+    # --- where the pipeline loses ------------------------------------------------------------------
+    ours = [c for c in select(cells, row="vip") if c["task"] in tasks]
+    if ours:
+        references = [(1.0, 100 * c["success"]) for c in select(cells, row="vip_oracle")
+                      if c["task"] in tasks and c.get("success") is not None]  # fmt: skip
+        references += [(c["library_base_rate"], 100 * c["success"]) for c in select(cells, row="vip_random")
+                       if c["task"] in tasks and c.get("success") is not None]  # fmt: skip
+        png = scatter_plot(
+            [(c["translation_precision"], 100 * c["success"]) for c in ours], out / "success_vs_precision.png",
+            "translation precision (share of the k retrieved episodes that do the task)", "success %",
+            "ViP (ours): success per prompt vs its translation precision",
+            references=references,
+        )  # fmt: skip
+        lines += ["", "## Where the pipeline loses", "",
+                  "Success multiplies the translation precision of retrieval and what the policy does with what it "
+                  "is handed. Red circles: one prompt each (ours); blue squares: the controls on the same "
+                  "policy, ViP (Oracle, k) at precision 1 and ViP (Random) at the library's base rate.", "",
+                  f"![success vs translation precision]({png.name})"]  # fmt: skip
+
+    # --- time per episode ----------------------------------------------------------------------------
+    lines += ["", "## Time on this CPU", "", "| row | prompt encoding + retrieval (s, median) | rollout per episode (s, median) |",
+              "|---|---|---|"]  # fmt: skip
+    for row in (*PROMPTED, "act_play", "diffusion_play", "act_expert", "diffusion_expert"):
+        rc = select(cells, row=row)
+        if rc and "episode_seconds" in rc[0]:
+            prompt = np.median([c["prompt_seconds"] for c in rc]) if "prompt_seconds" in rc[0] else None
+            lines.append(f"| {LABELS[row]} | {'—' if prompt is None else f'{prompt:.2f}'} | "
+                         f"{np.median([c['episode_seconds'] for c in rc]):.2f} |")  # fmt: skip
+    missing = [r for r in LABELS if r not in rows_run]
+    if missing:
+        lines += ["", "Rows not run at this size: " + ", ".join(LABELS[r] for r in missing) + "."]
+    lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run: "
+              "this project's DVD discriminator is trained on human videos only."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def write_report(out: Path) -> Path:
+    results = load_results(out / "results.json")
+    path = out / "REPORT.md"
+    path.write_text(build_report(results, out))
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("out", type=Path, help="a benchmark --out folder holding results.json")
+    args = parser.parse_args(argv)
+    print(write_report(args.out).read_text())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,269 @@
+"""The benchmark's rows, measured cell by cell (issue 11; the paper's Table II, Fig. 4 and Kitchen controls).
+
+Rows (a row is a method; every row of a variant and task runs on the same evaluation seeds):
+
+| row                  | what the policy is handed / what it is                                             |
+|----------------------|-------------------------------------------------------------------------------------|
+| random_play          | no policy: DVD-style random keypoint play on the evaluation seeds (the base rate)  |
+| vip_random           | ViP (Random): the mean of k random library embeddings                              |
+| vip_oracle           | ViP (Oracle, k): the mean of k library episodes that do the task (evaluation-only  |
+|                      | labels); what retrieval hands over at translation precision 1                      |
+| human_video_as_input | the prompt's own embedding e^h, no translation (``--policy.similarity=none``)      |
+| vip_cosine           | ViP (cosine in representation space): encoder, library and policy on the human     |
+|                      | action classifier's backbone features (``backbone_cosine``), no SupCon             |
+| vip_dvd              | ViP (DVD similarity): the DVD-style pair discriminator ranks the library           |
+| vip                  | ViP (ours): SupCon f_theta, cosine k-NN over the library                           |
+| k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts (cells vip_k<k>)     |
+| act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
+|                      | the task (the lower reference)                                                     |
+| act_expert / diffusion_expert | the same trained per task on labelled scripted-expert demos: the         |
+|                      | single-task upper reference (R3M's place in the paper's Kitchen table)             |
+
+Zero-shot integrity: the encoders see human videos only, ViP and the *_play baselines never see a task
+label; the outcome labels of play episodes are read here for the oracle and random controls and for
+translation precision only; the *_expert rows use labelled robot demos and are marked as such.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from eval.benchmark import stages
+from eval.benchmark.cells import CellStore, cell_id
+from eval.benchmark.sizes import BenchmarkSize
+from eval.policy_ceiling import condition_rows, library_outcomes
+from eval.rollouts import SavedPolicy
+
+EVAL_SEED = 1_000_000
+PROMPTED_ROWS = ("vip", "vip_cosine", "vip_dvd", "human_video_as_input")
+ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkpoint's preprocessor
+    "vip": {},
+    "vip_cosine": {},
+    "vip_dvd": {"similarity": "dvd"},
+    "human_video_as_input": {"similarity": "none"},
+}
+
+
+def eval_seed(variant: int, task_index: int) -> int:
+    """First evaluation seed of a (variant, task): every row of that pair runs on the same episodes."""
+    return EVAL_SEED + 100_000 * (variant - 1) + 1000 * task_index
+
+
+class Benchmark:
+    """Builds what the rows need and measures every cell of ``size`` not yet stored under ``out``."""
+
+    def __init__(self, size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None = None):
+        self.size = size
+        self.out = Path(out)
+        self.rows = tuple(rows) if rows else size.rows
+        self.store = CellStore(self.out, size.name, size.as_dict())
+        self.all_tasks = size.tasks + size.held_out_tasks
+
+    def wants(self, row: str) -> bool:
+        return row in self.rows
+
+    # --- the whole run ----------------------------------------------------------------------------
+    def run(self) -> list[dict]:
+        size = self.size
+        human = stages.human_videos(self.out, size.human_clips_per_class, size.prompts_per_task, size.variants)
+        for variant in size.variants:
+            if self.wants("random_play"):
+                self.random_play(variant)
+        for seed in size.seeds:
+            encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
+            for variant in size.variants:
+                prompts = {
+                    tier: stages.prompt_set(self.out, human, tier, variant, self.all_tasks, size.prompts_per_task)
+                    for tier in size.tiers
+                }
+                self.variant_seed(variant, seed, encoders, prompts)
+        return self.store.all_cells()
+
+    def variant_seed(self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path]) -> None:
+        size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
+        logs = self.out / "logs" / f"s{seed}_v{variant}"
+        vip_rows = ("vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "act_play", "diffusion_play")
+        if any(self.wants(r) for r in (*vip_rows, "k_ablation")):
+            play = stages.lerobot_dataset(
+                folder / "play", logs / "play.log", variant, size.play_episodes, size.image_size,
+                encoder=encoders / "vip",
+            )  # fmt: skip
+        if any(self.wants(r) for r in (*vip_rows[:5], "k_ablation")):
+            dvd = ["--policy.dvd_path=" + str(encoders)] if self.wants("vip_dvd") else []
+            checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
+                                    f"--policy.encoder_path={encoders / 'vip'}", *dvd])  # fmt: skip
+            policy = SavedPolicy(checkpoint)
+            outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
+            self.separability_cell("vip", policy, outcomes, variant, seed)
+            for row in ("vip", "vip_dvd", "human_video_as_input"):
+                if self.wants(row):
+                    self.prompted_cells(row, policy, outcomes, variant, seed, prompts, ROW_SETTINGS[row])
+            for k in size.k_ablation if self.wants("k_ablation") else ():
+                self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
+                                    tiers=("wild",))  # fmt: skip
+            for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
+                if self.wants(row):
+                    self.control_cells(row, condition, policy, outcomes, variant, seed)
+            policy.close()
+        if self.wants("vip_cosine"):
+            play_cosine = stages.lerobot_dataset(
+                folder / "play_cosine", logs / "play_cosine.log", variant, size.play_episodes, size.image_size,
+                encoder=encoders / "backbone_cosine",
+            )  # fmt: skip
+            checkpoint = self.train(folder, logs, "vip_cosine", play_cosine, seed, ["--policy.type=vip",
+                                    f"--policy.encoder_path={encoders / 'backbone_cosine'}"])  # fmt: skip
+            policy = SavedPolicy(checkpoint)
+            outcomes = library_outcomes(play_cosine, policy.retrieval.library.episode_index)
+            self.separability_cell("vip_cosine", policy, outcomes, variant, seed)
+            self.prompted_cells("vip_cosine", policy, outcomes, variant, seed, prompts, {})
+            policy.close()
+        for baseline in (size.act, size.diffusion):
+            name = baseline.policy_type
+            if self.wants(f"{name}_play"):
+                checkpoint = self.train_baseline(folder, logs, f"{name}_play", play, seed, baseline)
+                self.unprompted_cells(f"{name}_play", SavedPolicy(checkpoint), variant, seed, self.all_tasks)
+            if self.wants(f"{name}_expert"):
+                for task in self.all_tasks:
+                    demos = stages.lerobot_dataset(
+                        self.out / f"v{variant}" / f"expert_{task}", self.out / "logs" / f"expert_v{variant}_{task}.log",
+                        variant, size.expert_episodes, size.image_size, behaviour=f"expert:{task}",
+                        seed=stages.EXPERT_SEED,
+                    )  # fmt: skip
+                    checkpoint = self.train_baseline(folder, logs, f"{name}_expert_{task}", demos, seed, baseline)
+                    self.unprompted_cells(f"{name}_expert", SavedPolicy(checkpoint), variant, seed, (task,))
+
+    # --- training -----------------------------------------------------------------------------------
+    def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:
+        return stages.lerobot_train(
+            folder / f"train_{name}", logs / f"train_{name}.log", dataset, seed, self.size.train_steps,
+            self.size.batch_size, args,
+        )  # fmt: skip
+
+    def train_baseline(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, baseline) -> Path:
+        features = stages.BASELINE_INPUT_FEATURES.format(s=self.size.image_size)
+        return stages.lerobot_train(
+            folder / f"train_{name}", logs / f"train_{name}.log", dataset, seed, baseline.steps, baseline.batch_size,
+            [f"--policy.type={baseline.policy_type}", features, *baseline.args],
+        )  # fmt: skip
+
+    # --- cells --------------------------------------------------------------------------------------
+    def _base(self, row: str, variant: int, task: str, seed: int | None) -> dict:
+        start = eval_seed(variant, self.all_tasks.index(task))
+        return {
+            "row": row, "variant": variant, "task": task, "seed": seed, "episodes": self.size.episodes,
+            "eval_seeds": [start, start + self.size.episodes - 1],
+        }  # fmt: skip
+
+    def separability_cell(self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int) -> None:
+        """The robot side's own separability of a ViP policy's library (mean pairwise cosine, self-kNN
+        precision per task against the base rate): it bounds both retrieval and the policy (issue 9)."""
+        from eval.translation_precision import library_separability
+
+        embeddings = policy.retrieval.library.embeddings.numpy()
+
+        def measure() -> dict:
+            sep = library_separability(embeddings, outcomes, k=min(10, len(embeddings) - 1), tasks=self.all_tasks)
+            return {"row": "separability", "library_of": row, "variant": variant, "seed": seed, "task": "all",
+                    "episodes": 0, "success": None, "separability": sep}  # fmt: skip
+
+        self.store.get_or_run(cell_id(f"separability_{row}", variant, "all", seed), measure)
+
+    def random_play(self, variant: int) -> None:
+        from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay, rollout
+        from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+        for t, task in enumerate(self.all_tasks):
+
+            def measure(task=task, t=t) -> dict:
+                env = TableTopEnv(task=task, variant=variant, obs_type="state", render_mode=None)
+                start = eval_seed(variant, t)
+                wins = [bool(rollout(env, RandomKeypointPlay(), start + i)["is_success"]) for i in range(self.size.episodes)]
+                env.close()
+                return {**self._base("random_play", variant, task, None), "success": float(np.mean(wins))}
+
+            self._report(self.store.get_or_run(cell_id("random_play", variant, task), measure))
+
+    def prompted_cells(
+        self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int, prompts: dict[str, Path],
+        overrides: dict, tiers: tuple[str, ...] | None = None,
+    ) -> None:  # fmt: skip
+        from lerobot_vip.prompts import PromptSet
+
+        retrieval = policy.retrieval
+        for tier in tiers or tuple(prompts):
+            prompt_set = PromptSet.from_json(prompts[tier])
+            for t, task in enumerate(self.all_tasks):
+                for i in range(self.size.prompts_per_task):
+
+                    def measure(task=task, t=t, i=i) -> dict:
+                        video = prompt_set.video_for(task, i)
+                        s = {**retrieval.settings(), **overrides}
+                        start = time.perf_counter()
+                        if s["similarity"] == "none":
+                            conditioning, precision, k = retrieval.translate_video(video, s), None, None
+                        else:
+                            rows = retrieval.retrieve_rows(video, s)
+                            conditioning = retrieval.conditioning_for_rows(rows, s)
+                            precision, k = float(outcomes[task][rows.numpy()].mean()), len(rows)
+                        translate_s = time.perf_counter() - start
+                        result = policy.rollout(task, variant, self.size.episodes, eval_seed(variant, t), conditioning)
+                        return {
+                            **self._base(row, variant, task, seed), "tier": tier, "prompt": i,
+                            "prompt_video": str(Path(video).name), "success": float(np.mean(result["successes"])),
+                            "translation_precision": precision, "k": k,
+                            "library_size": len(retrieval.library), "library_base_rate": float(outcomes[task].mean()),
+                            "prompt_seconds": translate_s, "episode_seconds": result["seconds"] / self.size.episodes,
+                            "similarity": s["similarity"], "knn_k": s["knn_k"],
+                        }  # fmt: skip
+
+                    self._report(self.store.get_or_run(cell_id(row, variant, task, seed, tier, i), measure))
+
+    def control_cells(
+        self, row: str, condition: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int
+    ) -> None:
+        from eval.policy_ceiling import ConditionError
+        from lerobot_vip.embedding_library import KnnK
+
+        library = policy.retrieval.library
+        k = KnnK.parse(policy.config.knn_k).resolve(len(library))
+        for t, task in enumerate(self.all_tasks):
+
+            def measure(task=task, t=t) -> dict:
+                base = {**self._base(row, variant, task, seed), "k": k, "library_size": len(library),
+                        "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
+                rng = np.random.default_rng(seed)
+                try:  # one conditioning draw per episode: success varies a lot between draws
+                    draws = condition_rows(condition, task, outcomes[task], k, self.size.episodes, rng, "play")
+                except ConditionError as err:  # e.g. too few positives in a small library: reported, not fatal
+                    return {**base, "success": None, "reason": str(err)}
+                wins = []
+                for i, rows in enumerate(draws):
+                    conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows))
+                    wins += policy.rollout(task, variant, 1, eval_seed(variant, t) + i, conditioning)["successes"]
+                return {**base, "success": float(np.mean(wins))}
+
+            self._report(self.store.get_or_run(cell_id(row, variant, task, seed), measure))
+
+    def unprompted_cells(self, row: str, policy: SavedPolicy, variant: int, seed: int, tasks: tuple[str, ...]) -> None:
+        for task in tasks:
+            t = self.all_tasks.index(task)
+
+            def measure(task=task, t=t) -> dict:
+                result = policy.rollout(task, variant, self.size.episodes, eval_seed(variant, t))
+                return {
+                    **self._base(row, variant, task, seed), "success": float(np.mean(result["successes"])),
+                    "episode_seconds": result["seconds"] / self.size.episodes, "policy_type": policy.config.type,
+                }  # fmt: skip
+
+            self._report(self.store.get_or_run(cell_id(row, variant, task, seed), measure))
+        policy.close()
+
+    @staticmethod
+    def _report(cell: dict) -> None:
+        success = "n/a" if cell.get("success") is None else f"{100 * cell['success']:.0f}%"
+        where = " ".join(str(cell[k]) for k in ("tier", "prompt") if k in cell)
+        print(f"  {cell['cell']:<52} {success:>5} ({cell['episodes']} episodes) {where}", flush=True)

@@ -1,0 +1,194 @@
+"""The benchmark's sizes: what ``--size smoke | demo | full`` runs (issue 11).
+
+- ``smoke``: the plumbing in a few minutes (CI): every stage and cheap row runs for real on tiny data; its
+  success rates mean nothing.
+- ``demo``: what ``make demo`` runs (about 20-30 min on 2 CPU cores): variant 1, one training seed, every
+  row but the ones that need extra policy trainings (Diffusion, per-task experts, the cosine encoder).
+- ``full``: the paper's protocol: variants 1-4, 3 held-out prompts per task and tier, 50 episodes per cell,
+  2 training seeds, every row, the held-out tasks as a second table, the k ablation. Hours: it resumes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from lerobot_vip.envs.tabletop.tasks import PAPER_TASKS
+
+HELD_OUT_TASKS: tuple[str, ...] = ("open_drawer", "push_cup_left", "turn_faucet_left")
+
+
+@dataclass(frozen=True)
+class LeRobotBaseline:
+    """A LeRobot policy trained by ``lerobot-train`` beside ViP, with a CPU-sized configuration."""
+
+    policy_type: str  # "act" | "diffusion"
+    steps: int
+    batch_size: int
+    args: tuple[str, ...]  # extra lerobot-train flags (the CPU-sized config, stated in the report)
+
+
+def act_baseline(steps: int, batch_size: int = 8) -> LeRobotBaseline:
+    """ACT (Zhao et al. 2023) at CPU size: ResNet-18 from scratch (no download), a 2+1-layer d=128
+    transformer, chunks of 20 actions (play is three 20-step segments), executed whole."""
+    return LeRobotBaseline(
+        "act",
+        steps,
+        batch_size,
+        (
+            "--policy.pretrained_backbone_weights=null",
+            "--policy.dim_model=128",
+            "--policy.n_heads=4",
+            "--policy.dim_feedforward=512",
+            "--policy.n_encoder_layers=2",
+            "--policy.n_decoder_layers=1",
+            "--policy.latent_dim=16",
+            "--policy.chunk_size=20",
+            "--policy.n_action_steps=20",
+        ),
+    )
+
+
+def diffusion_baseline(steps: int, batch_size: int = 8, image_size: int = 96) -> LeRobotBaseline:
+    """Diffusion Policy (Chi et al. 2023) at CPU size: ResNet-18 from scratch with group norm, a U-Net of
+    widths 64/128/256, DDIM with 10 denoising steps at inference, LeRobot's horizon 16 / 8 executed, random
+    crops of 7/8 of the image (84 px of 96) in training."""
+    crop = image_size * 7 // 8
+    return LeRobotBaseline(
+        "diffusion",
+        steps,
+        batch_size,
+        (
+            "--policy.pretrained_backbone_weights=null",
+            "--policy.use_group_norm=true",
+            "--policy.down_dims=[64,128,256]",
+            f"--policy.crop_shape=[{crop},{crop}]",
+            "--policy.noise_scheduler_type=DDIM",
+            "--policy.num_inference_steps=10",
+        ),
+    )
+
+
+@dataclass(frozen=True)
+class BenchmarkSize:
+    """Everything a size fixes. Seeds are training seeds (encoder and policies); play episodes use seeds
+    0..play_episodes-1 in every variant, expert demos 4_000_000+, evaluation episodes 1_000_000+."""
+
+    name: str
+    variants: tuple[int, ...]
+    tasks: tuple[str, ...]
+    held_out_tasks: tuple[str, ...]
+    tiers: tuple[str, ...]
+    prompts_per_task: int
+    episodes: int  # per (row, variant, task, prompt, seed) cell
+    seeds: tuple[int, ...]
+    human_clips_per_class: int
+    encoder_epochs: int
+    encoder_args: tuple[str, ...]  # extra train_encoder flags
+    play_episodes: int
+    image_size: int
+    train_steps: int
+    batch_size: int
+    rows: tuple[str, ...]
+    k_ablation: tuple[str, ...]  # knn_k values of the k-ablation row (the paper's Fig. 4)
+    expert_episodes: int  # labelled scripted-expert demos per task, for the *_expert rows
+    act: LeRobotBaseline
+    diffusion: LeRobotBaseline
+    notes: tuple[str, ...] = field(default=())
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+ALL_ROWS: tuple[str, ...] = (
+    "random_play",
+    "vip_random",
+    "vip_oracle",
+    "human_video_as_input",
+    "vip_cosine",
+    "vip_dvd",
+    "vip",
+    "k_ablation",
+    "act_play",
+    "diffusion_play",
+    "act_expert",
+    "diffusion_expert",
+)
+# Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
+EXPENSIVE_ROWS: tuple[str, ...] = ("vip_cosine", "diffusion_play", "act_expert", "diffusion_expert")
+
+SIZES: dict[str, BenchmarkSize] = {
+    "smoke": BenchmarkSize(
+        name="smoke",
+        variants=(1,),
+        tasks=PAPER_TASKS,
+        held_out_tasks=HELD_OUT_TASKS[:1],
+        tiers=("wild", "workspace"),
+        prompts_per_task=1,
+        episodes=1,
+        seeds=(0,),
+        human_clips_per_class=2,
+        encoder_epochs=1,
+        encoder_args=("--head-epochs", "1", "--dvd-steps", "10"),
+        play_episodes=16,
+        image_size=32,
+        train_steps=4,
+        batch_size=4,
+        rows=ALL_ROWS,
+        k_ablation=("1", "25%"),
+        expert_episodes=2,
+        act=act_baseline(steps=2, batch_size=2),
+        diffusion=diffusion_baseline(steps=2, batch_size=2, image_size=32),
+        notes=("plumbing only: tiny data, a few training steps; success rates mean nothing",),
+    ),
+    "demo": BenchmarkSize(
+        name="demo",
+        variants=(1,),
+        tasks=PAPER_TASKS,
+        held_out_tasks=(),
+        tiers=("wild", "workspace"),
+        prompts_per_task=2,
+        episodes=10,
+        seeds=(0,),
+        human_clips_per_class=60,
+        encoder_epochs=10,
+        encoder_args=(),
+        play_episodes=400,
+        image_size=96,
+        train_steps=2000,
+        batch_size=32,
+        rows=tuple(r for r in ALL_ROWS if r not in EXPENSIVE_ROWS),
+        k_ablation=("1", "5%"),
+        expert_episodes=0,
+        act=act_baseline(steps=1000),
+        diffusion=diffusion_baseline(steps=1000),
+        notes=("one variant and one training seed: no spread over seeds",),
+    ),
+    "full": BenchmarkSize(
+        name="full",
+        variants=(1, 2, 3, 4),
+        tasks=PAPER_TASKS,
+        held_out_tasks=HELD_OUT_TASKS,
+        tiers=("wild", "workspace"),
+        prompts_per_task=3,
+        episodes=50,
+        seeds=(0, 1),
+        human_clips_per_class=60,
+        encoder_epochs=10,
+        encoder_args=(),
+        play_episodes=1000,
+        image_size=96,
+        train_steps=8000,
+        batch_size=32,
+        rows=ALL_ROWS,
+        k_ablation=("1", "0.1%", "0.5%", "1%", "2%", "5%", "10%"),
+        expert_episodes=50,
+        act=act_baseline(steps=4000),
+        diffusion=diffusion_baseline(steps=4000),
+    ),
+}
+
+
+def get_size(name: str) -> BenchmarkSize:
+    if name not in SIZES:
+        raise ValueError(f"Unknown benchmark size {name!r}: choose one of {sorted(SIZES)}.")
+    return SIZES[name]

@@ -1,0 +1,192 @@
+"""The benchmark's artifacts, each made by the project's real CLIs, each reused when it exists.
+
+A stage whose output is complete is reused, never overwritten; a killed stage resumes (human videos,
+play data: their builders' own resume; training: LeRobot's ``--resume``) or, when nothing of it can be
+kept, its folder is set aside as ``<name>.failed-<time>`` (never deleted) and the stage reruns.
+
+Layout under ``--out`` (s = training seed, v = variant):
+
+    human/                       generated human videos (train / validation / held-out prompt splits)
+    prompts/<tier>_v<v>.json     prompt sets of held-out human clips (+ the .npy clips)
+    s<s>/encoders/               train_encoder output: vip/ (f_theta, SupCon), backbone_cosine/, dvd/, ...
+    s<s>/v<v>/play/              random-play LeRobotDataset embedded with f_theta (no task labels)
+    s<s>/v<v>/play_cosine/       the same episodes embedded with backbone_cosine (the cosine row)
+    s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_cosine, act_play, diffusion_play,
+                                 act_expert_<task>, diffusion_expert_<task>
+    v<v>/expert_<task>/          labelled scripted-expert demos of one task (the *_expert rows only)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+EXPERT_SEED = 4_000_000
+
+
+def run(cmd: list[str], log_file: Path, quiet: bool = False) -> None:
+    """Run a CLI, teeing its output to ``log_file`` (and the terminal unless ``quiet``); fail with the log's tail."""
+    print("$ " + " ".join(cmd), flush=True)
+    env = {
+        **os.environ,
+        "HF_HUB_OFFLINE": "1",
+        "WANDB_MODE": "disabled",
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+    }
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_file, "wb") as f:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+        for chunk in iter(lambda: proc.stdout.read1(4096), b""):  # progress bars included, as they come
+            if not quiet:
+                sys.stdout.buffer.write(chunk)
+                sys.stdout.flush()
+            f.write(chunk)
+        proc.wait()
+    if proc.returncode != 0:
+        tail = log_file.read_text(errors="replace")[-3000:]
+        raise RuntimeError(f"command failed ({proc.returncode}); last lines of {log_file}:\n{tail}")
+
+
+def bin_path(name: str) -> str:
+    """A console script of this Python's environment (lerobot-train, lerobot-eval)."""
+    return str(Path(sys.executable).with_name(name))
+
+
+def set_aside(path: Path) -> None:
+    """Keep a half-made output for inspection, out of the way of the rerun."""
+    target = path.with_name(f"{path.name}.failed-{int(time.time())}")
+    path.rename(target)
+    print(f"set aside the unfinished {path} as {target}")
+
+
+def human_videos(out: Path, clips_per_class: int, prompts_per_task: int, variants: tuple[int, ...]) -> Path:
+    """The generated human dataset. One variant: every in-workspace prompt is filmed in it; several: prompt
+    i of a task is filmed in variant 1 + i % 4, so ``prompts_per_task`` of them per variant are made."""
+    path = out / "human"
+    if (path / "human_videos.json").exists():
+        print(f"reusing {path}")
+        return path
+    one_variant = len(variants) == 1
+    per_task = prompts_per_task if one_variant else 4 * prompts_per_task
+    cmd = [
+        sys.executable, "-m", "dataset_builders.build_human_videos", "--out", str(path),
+        "--clips-per-class", str(clips_per_class), "--prompts-per-task", str(per_task), "--workers", "2",
+    ]  # fmt: skip
+    if one_variant:
+        cmd += ["--workspace-variant", str(variants[0])]
+    run(cmd + (["--resume"] if path.exists() else []), out / "logs" / "human.log")
+    return path
+
+
+def prompt_set(out: Path, human: Path, tier: str, variant: int, tasks: tuple[str, ...], per_task: int) -> Path:
+    """A prompt set (``lerobot_vip.prompts``) of ``per_task`` held-out human clips per task, for one tier
+    and variant (in-workspace clips filmed in that variant; in-the-wild clips have no variant)."""
+    from lerobot_vip.envs.tabletop.tasks import TASKS
+    from lerobot_vip.human_video_dataset import load_human_videos
+
+    folder = out / "prompts"
+    index = folder / f"{tier}_v{variant}.json"
+    if index.exists():
+        return index
+    folder.mkdir(parents=True, exist_ok=True)
+    entries = {task: {"videos": [], "aliases": [TASKS[task].description]} for task in tasks}
+    for item in load_human_videos(human, split=f"prompts_{tier}"):
+        task = item.get("robot_task")
+        filmed_in = (item.get("style") or {}).get("tabletop_variant")
+        if task not in entries or len(entries[task]["videos"]) >= per_task:
+            continue
+        if tier == "workspace" and filmed_in != variant:
+            continue
+        name = f"{tier}_v{variant}_{task}_{len(entries[task]['videos'])}.npy"
+        np.save(folder / name, item["frames"])
+        entries[task]["videos"].append(name)
+    missing = {t: len(e["videos"]) for t, e in entries.items() if len(e["videos"]) < per_task}
+    if missing:
+        raise RuntimeError(
+            f"The human dataset '{human}' has fewer than {per_task} {tier} prompts (variant {variant}) for "
+            f"{missing}: rebuild it with more --prompts-per-task (move it away; the benchmark rebuilds it)."
+        )
+    index.write_text(json.dumps(entries, indent=2))
+    return index
+
+
+def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[str, ...]) -> Path:
+    """train_encoder on the human train split only (the paper's setting): ``s<seed>/encoders``."""
+    path = out / f"s{seed}" / "encoders"
+    if (path / "metrics.json").exists():
+        print(f"reusing {path}")
+        return path
+    if path.exists():
+        set_aside(path)
+    run(
+        [
+            sys.executable, "-m", "lerobot_vip.encoders.train_encoder", "--dataset", str(human),
+            "--output-dir", str(path), "--epochs", str(epochs), "--seed", str(seed), "--threads", "2",
+            "--no-progress", *extra_args,
+        ],  # fmt: skip
+        out / "logs" / f"encoder_s{seed}.log",
+    )
+    return path
+
+
+def lerobot_dataset(
+    path: Path, log: Path, variant: int, episodes: int, image_size: int, behaviour: str = "random",
+    encoder: Path | None = None, seed: int = 0,
+) -> Path:  # fmt: skip
+    """build_play_dataset: random play (no labels) or a scripted expert; its own staging resumes a kill."""
+    if (path / "meta" / "info.json").exists():
+        print(f"reusing {path}")
+        return path
+    cmd = [
+        sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(path), "--variant", str(variant),
+        "--episodes", str(episodes), "--workers", "2", "--seed", str(seed), "--image-size", str(image_size),
+        "--behaviour", behaviour,
+    ]  # fmt: skip
+    if encoder is not None:
+        cmd += ["--encoder", str(encoder)]
+    run(cmd, log)
+    return path
+
+
+def lerobot_train(path: Path, log: Path, dataset: Path, seed: int, steps: int, batch_size: int, args: list[str]) -> Path:
+    """lerobot-train into ``path``; the saved policy folder. Resumes a run killed after a checkpoint."""
+    checkpoint = path / "checkpoints" / "last" / "pretrained_model"
+    done = path / "DONE"
+    if done.exists():
+        print(f"reusing {checkpoint}")
+        return checkpoint
+    if checkpoint.exists():  # killed after a checkpoint: LeRobot resumes it
+        run(
+            [bin_path("lerobot-train"), f"--config_path={checkpoint / 'train_config.json'}", "--resume=true"],
+            log.with_name(log.stem + "_resume.log"),
+        )
+    else:
+        if path.exists():  # killed before its first checkpoint: nothing to keep
+            set_aside(path)
+        run(
+            [
+                bin_path("lerobot-train"), "--dataset.repo_id=local/vip_tabletop", f"--dataset.root={dataset}",
+                "--policy.device=cpu", "--policy.push_to_hub=false", f"--steps={steps}",
+                f"--batch_size={batch_size}", "--num_workers=1", f"--save_freq={max(1, steps // 2)}",
+                f"--log_freq={max(1, min(100, steps // 4))}", "--wandb.enable=false", f"--seed={seed}",
+                f"--output_dir={path}", *args,
+            ],  # fmt: skip
+            log,
+        )
+    done.touch()
+    return checkpoint
+
+
+# What the baselines see: the camera and the robot's own state, like ViP. The play data also holds the
+# simulator's object poses (observation.environment_state, privileged) and ViP's embedding; ACT and
+# Diffusion would otherwise take both as inputs.
+BASELINE_INPUT_FEATURES = (
+    '--policy.input_features={{"observation.image": {{"type": "VISUAL", "shape": [3, {s}, {s}]}}, '
+    '"observation.state": {{"type": "STATE", "shape": [4]}}}}'
+)

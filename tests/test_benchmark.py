@@ -1,0 +1,102 @@
+"""The benchmark (issue 11): sizes and rows refused by name, cells stored once and versioned, the report from
+results.json alone, and one real tiny run through every stage that resumes cell by cell."""
+
+import dataclasses
+import json
+
+import pytest
+
+from eval.benchmark.__main__ import parse_args
+from eval.benchmark.cells import BENCHMARK_VERSION, BenchmarkMismatchError, CellStore, cell_id
+from eval.benchmark.report import build_report, load_results
+from eval.benchmark.sizes import SIZES
+
+
+def test_unknown_size_and_rows_are_refused_with_the_accepted_names(capsys):
+    with pytest.raises(ValueError, match="Unknown benchmark size 'huge'.*demo.*full.*smoke"):
+        parse_args(["--size", "huge"])
+    with pytest.raises(SystemExit):
+        parse_args(["--size", "smoke", "--rows", "vip", "nonsense"])
+    assert "unknown rows ['nonsense']" in capsys.readouterr().err
+
+
+def test_cells_are_measured_once_and_another_size_is_refused(tmp_path):
+    store = CellStore(tmp_path, "smoke", {"a": 1})
+    calls = []
+
+    def measure():
+        calls.append(1)
+        return {"row": "vip", "success": 0.5}
+
+    cid = cell_id("vip", 1, "close_drawer", 0, "wild", 2)
+    assert cid == "vip/v1/s0/close_drawer/wild/p2"
+    first = store.get_or_run(cid, measure)
+    again = CellStore(tmp_path, "smoke", {"a": 1}).get_or_run(cid, measure)
+    assert first == again and len(calls) == 1 and first["benchmark_version"] == BENCHMARK_VERSION
+    assert not list(tmp_path.rglob("*.tmp"))
+    with pytest.raises(BenchmarkMismatchError, match="size 'smoke'.*pass another --out"):
+        CellStore(tmp_path, "demo", {"a": 1})
+    with pytest.raises(BenchmarkMismatchError, match="another configuration"):
+        CellStore(tmp_path, "smoke", {"a": 2})
+    (tmp_path / "cells" / "old.json").write_text(json.dumps({"cell": "old", "benchmark_version": 0}))
+    with pytest.raises(BenchmarkMismatchError, match="another benchmark version"):
+        store.all_cells()
+
+
+def _results(cells, version=BENCHMARK_VERSION):
+    size = dataclasses.replace(SIZES["smoke"], held_out_tasks=(), tiers=("wild",))
+    return {
+        "benchmark_version": version,
+        "size": "smoke",
+        "size_config": size.as_dict(),
+        "provenance": {"command": "python -m eval.benchmark", "machine": "test", "versions": {}},
+        "minutes": 1.0,
+        "cells": cells,
+    }
+
+
+def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
+    def cell(row, task, success, seed=0, **kw):
+        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
+                "episodes": 10, "success": success, **kw}  # fmt: skip
+
+    prompted = dict(tier="wild", prompt=0, translation_precision=0.5, k=4, library_base_rate=0.1,
+                    prompt_seconds=0.1, episode_seconds=0.4)  # fmt: skip
+    cells = [cell("random_play", t, 0.1, seed=None) for t in SIZES["smoke"].tasks]
+    cells += [cell("vip", t, s, seed=seed, **prompted) for t in SIZES["smoke"].tasks for seed, s in ((0, 0.4), (1, 0.6))]
+    cells += [cell("vip_oracle", t, 0.9, k=4, library_base_rate=0.1) for t in SIZES["smoke"].tasks]
+    text = build_report(_results(cells), tmp_path)
+    ours = next(line for line in text.splitlines() if line.startswith("| ViP (Ours) |"))
+    assert "50.0 (14.1)" in ours and "71.3" in ours  # mean and sd over the two seeds; the paper's average
+    assert "| Random (random play on the evaluation seeds) | 10.0 |" in text
+    assert "ViP (Oracle, k)" in text and (tmp_path / "success_vs_precision.png").exists()
+    (tmp_path / "results.json").write_text(json.dumps(_results(cells, version=BENCHMARK_VERSION + 1)))
+    with pytest.raises(BenchmarkMismatchError, match="rerun the benchmark into a new --out"):
+        load_results(tmp_path / "results.json")
+
+
+def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
+    """Human videos -> encoders -> play data -> lerobot-train (ViP, ACT) -> rollouts -> REPORT.md; then a
+    killed cell (its file removed) is the only one measured again."""
+    from eval.benchmark.__main__ import main
+    from eval.benchmark.runner import Benchmark
+
+    rows = ["random_play", "vip", "human_video_as_input", "vip_oracle", "act_play"]
+    out = tmp_path / "bench"
+    report = main(["--size", "smoke", "--out", str(out), "--rows", *rows])
+    results = json.loads((out / "results.json").read_text())
+    measured = {c["row"] for c in results["cells"]}
+    assert {"random_play", "vip", "human_video_as_input", "vip_oracle", "act_play", "separability"} <= measured
+    ours = [c for c in results["cells"] if c["row"] == "vip"]
+    assert len(ours) == 2 * len(SIZES["smoke"].tasks + SIZES["smoke"].held_out_tasks)  # 2 tiers x 1 prompt
+    assert all(0.0 <= c["translation_precision"] <= 1.0 and c["k"] >= 1 for c in ours)
+    assert all(c["translation_precision"] is None for c in results["cells"] if c["row"] == "human_video_as_input")
+    assert "ViP (Ours)" in report.read_text() and "LeRobot ACT" in report.read_text()
+
+    cells = sorted((out / "cells").rglob("*.json"))
+    stamps = {p: p.stat().st_mtime_ns for p in cells}
+    killed = out / "cells" / "vip" / "v1" / "s0" / "close_drawer" / "wild" / "p0.json"
+    killed.unlink()
+    Benchmark(SIZES["smoke"], out, tuple(rows)).run()
+    assert killed.exists()
+    assert all(p.stat().st_mtime_ns == stamps[p] for p in cells if p != killed)
