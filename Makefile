@@ -6,7 +6,7 @@ export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE ?= 1
 export TOKENIZERS_PARALLELISM ?= false
 
-.PHONY: venv test test-slow demo lint lock bench bench-env bench-play images clean
+.PHONY: venv test test-slow demo benchmark-smoke benchmark-full report lint lock bench bench-env bench-play images clean
 
 $(VENV)/.complete: requirements.lock pyproject.toml scripts/setup_venv.sh
 	./scripts/setup_venv.sh
@@ -23,8 +23,20 @@ test: venv
 test-slow: venv
 	$(PY) -m pytest -q -m slow tests
 
+# The benchmark (eval/benchmark/): `make demo` is its demo size; each size resumes a killed run.
 demo: venv
-	$(PY) -m eval.demo
+	$(PY) -m eval.benchmark --size demo --out outputs/demo
+
+benchmark-smoke: venv
+	$(PY) -m eval.benchmark --size smoke --out outputs/benchmark_smoke
+
+benchmark-full: venv
+	$(PY) -m eval.benchmark --size full --out outputs/benchmark_full
+
+# REPORT.md from a benchmark's results.json alone: make report OUT=outputs/benchmark_full
+OUT ?= outputs/demo
+report: venv
+	$(PY) -m eval.benchmark.report $(OUT)
 
 bench: venv
 	$(PY) -m eval.bench_policy
