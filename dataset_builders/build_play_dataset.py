@@ -243,6 +243,13 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
         "episodes": outcomes,
     }
     (partial / OUTCOMES_FILE).write_text(json.dumps(meta, indent=1))
+    if args.encoder:  # which encoder made observation.video_embedding (checked by training and retrieval)
+        from lerobot_vip.embedding_provenance import encoder_record, write_embedding_record
+        from lerobot_vip.encoders import load_video_encoder
+
+        write_embedding_record(
+            partial, encoder_record(load_video_encoder(args.encoder), args.encoder, "observation.image")
+        )
     os.replace(partial, out)
     return meta
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
+from lerobot_vip.embedding_provenance import encoder_record, write_embedding_record
 from lerobot_vip.encoders import VideoEncoder, load_video_encoder
 from lerobot_vip.episode_video import compute_episode_embeddings, episode_frames  # noqa: F401 (re-exported)
 
@@ -86,9 +87,11 @@ def embed_shard(
     return path
 
 
-def load_shards(output_dir: str | Path, num_shards: int, total_episodes: int) -> np.ndarray:
+def load_shards(
+    output_dir: str | Path, num_shards: int, total_episodes: int, fingerprint: str | None = None
+) -> np.ndarray:
     """(total_episodes, D) embeddings from the ``num_shards`` shard files, checked: every shard present, from
-    one encoder and one sharding, covering each episode exactly once."""
+    one encoder (the one of ``fingerprint`` when given) and one sharding, covering each episode exactly once."""
     missing = [i for i in range(num_shards) if not shard_path(output_dir, num_shards, i).exists()]
     if missing:
         raise FileNotFoundError(
@@ -125,6 +128,11 @@ def load_shards(output_dir: str | Path, num_shards: int, total_episodes: int) ->
         raise ValueError(
             f"The shards in '{shard_dir(output_dir)}' come from {len(fingerprints)} different encoders."
         )
+    if fingerprint is not None and fingerprints != {fingerprint}:
+        raise ValueError(
+            f"The shards in '{shard_dir(output_dir)}' were embedded by another encoder (fingerprint "
+            f"{fingerprints.pop()}) than --encoder ({fingerprint}): merge with the encoder that made them."
+        )
     if (seen != 1).any():
         bad = np.flatnonzero(seen != 1)
         raise ValueError(
@@ -144,10 +152,15 @@ def _check_output(dataset, output_dir: Path) -> None:
 
 
 def write_embedded_dataset(
-    dataset, per_episode: np.ndarray, output_dir: str | Path, repo_id: str | None = None
+    dataset,
+    per_episode: np.ndarray,
+    output_dir: str | Path,
+    repo_id: str | None = None,
+    record: dict | None = None,
 ):
     """A copy of ``dataset`` with ``per_episode`` (E, D) on every frame of each episode, written to a temporary
-    folder and renamed to ``output_dir`` once complete; returns the new dataset."""
+    folder and renamed to ``output_dir`` once complete; returns the new dataset. ``record`` (which encoder made
+    the embeddings, ``lerobot_vip.embedding_provenance``) is written into its ``meta/``."""
     from lerobot.datasets.dataset_tools import add_features
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -161,24 +174,33 @@ def write_embedded_dataset(
     info = {"dtype": "float32", "shape": [per_episode.shape[1]], "names": None}
     repo_id = repo_id or dataset.repo_id
     add_features(dataset, {OBS_VIDEO_EMBEDDING: (per_frame, info)}, output_dir=partial, repo_id=repo_id)
+    if record is not None:
+        write_embedding_record(partial, record)
     os.replace(partial, output_dir)
     return LeRobotDataset(repo_id, root=output_dir)
 
 
 def embed_dataset(
-    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None
-):
-    """A copy of ``dataset`` with ``observation.video_embedding`` on every frame; returns the new dataset."""
+    dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None,
+    encoder_source: str = "in-memory encoder",
+):  # fmt: skip
+    """A copy of ``dataset`` with ``observation.video_embedding`` on every frame and the encoder's record
+    (``encoder_source``: the path or Hub id it was loaded from); returns the new dataset."""
     _check_output(dataset, Path(output_dir))
     per_episode = compute_episode_embeddings(dataset, encoder, camera_key)  # (E, D)
-    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id)
+    record = encoder_record(encoder, encoder_source, camera_key)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record)
 
 
-def merge_shards(dataset, output_dir: str | Path, num_shards: int, repo_id: str | None = None):
-    """The embedded dataset from ``num_shards`` finished shards (``load_shards`` checks them)."""
+def merge_shards(
+    dataset, output_dir: str | Path, num_shards: int, repo_id: str | None = None, record: dict | None = None
+):
+    """The embedded dataset from ``num_shards`` finished shards (``load_shards`` checks them, against the
+    encoder of ``record`` when given)."""
     _check_output(dataset, Path(output_dir))
-    per_episode = load_shards(output_dir, num_shards, dataset.meta.total_episodes)
-    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id)
+    fingerprint = record["encoder"]["fingerprint"] if record else None
+    per_episode = load_shards(output_dir, num_shards, dataset.meta.total_episodes, fingerprint)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -209,7 +231,7 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     if args.num_shards == 1 and args.shard_index is None and not args.merge_only:
         encoder = load_video_encoder(args.encoder)
-        new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id)
+        new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id, args.encoder)
     elif args.shard_index is not None:
         encoder = load_video_encoder(args.encoder)
         _check_output(dataset, Path(args.output_dir))
@@ -239,7 +261,8 @@ def main(argv: list[str] | None = None) -> None:
             print(
                 f"embedded {args.num_shards} shards with {args.workers} workers in {time.perf_counter() - start:.1f} s"
             )
-        new = merge_shards(dataset, args.output_dir, args.num_shards, args.output_repo_id)
+        record = encoder_record(load_video_encoder(args.encoder), args.encoder, camera_key)
+        new = merge_shards(dataset, args.output_dir, args.num_shards, args.output_repo_id, record)
     print(
         f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with "
         f"D={new.meta.features[OBS_VIDEO_EMBEDDING]['shape'][0]} from '{camera_key}' -> {args.output_dir} "

@@ -145,7 +145,9 @@ def evaluate_checkpoint(
     saved = SavedPolicy(checkpoint, overrides)
     config, retrieval = saved.config, saved.retrieval
     if retrieval is None:
-        raise ValueError(f"'{checkpoint}' is a {config.type} policy: the policy ceiling needs a ViP checkpoint.")
+        raise ValueError(
+            f"'{checkpoint}' is a {config.type} policy: the policy ceiling needs a ViP checkpoint."
+        )
     library = retrieval.library
     successes = library_outcomes(dataset, library.episode_index)
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))

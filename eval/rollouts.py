@@ -75,7 +75,9 @@ class SavedPolicy:
         config = PreTrainedConfig.from_pretrained(checkpoint)
         config.pretrained_path = checkpoint
         config.device = "cpu"
-        for name, value in (config_overrides or {}).items():  # reach the saved preprocessor like CLI overrides
+        for name, value in (
+            config_overrides or {}
+        ).items():  # reach the saved preprocessor like CLI overrides
             setattr(config, name, value)
         self.config = config
         self.policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
@@ -128,7 +130,9 @@ class SavedPolicy:
                 )
             self.fixed.conditioning = conditioning
         elif conditioning is not None:
-            raise ValueError(f"'{self.checkpoint}' is a {self.config.type} policy, which takes no conditioning.")
+            raise ValueError(
+                f"'{self.checkpoint}' is a {self.config.type} policy, which takes no conditioning."
+            )
         env, env_pre, env_post = self._env(task, variant)
         start = time.perf_counter()
         info = eval_policy(

@@ -25,6 +25,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
+from lerobot_vip.checkpoint_encoder import bundle_encoder, bundled_encoder_dir
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
 from lerobot_vip.episode_values import OBS_EPISODE_VALUE
 
@@ -43,12 +44,29 @@ class ViPPolicy(PreTrainedPolicy):
         config.read_clock_from_dataset(dataset_meta)
         self.config = config
         self.model = ViPModel(config)
+        self._encoder_for_bundle = (
+            None  # f_theta, loaded once for the checkpoint's copy (checkpoint_encoder.py)
+        )
         if config.pretrained_path:
-            # A loaded checkpoint: lets CLI overrides (--policy.prompt_set=...) reach its saved preprocessor.
+            # A loaded checkpoint: lets CLI overrides (--policy.prompt_set=...) reach its saved preprocessor,
+            # with the checkpoint's own copy of the encoder in place of the training machine's encoder_path.
             from lerobot_vip.processor_vip import publish_policy_retrieval_settings
 
-            publish_policy_retrieval_settings(config)
+            bundled = bundled_encoder_dir(
+                config.pretrained_path, getattr(config, "pretrained_revision", None)
+            )
+            publish_policy_retrieval_settings(config, encoder_path=bundled)
         self.reset()
+
+    def _save_pretrained(self, save_directory, state_dict=None) -> None:
+        """LeRobot's save (config + weights), plus a copy of the video encoder f_theta (checkpoint_encoder.py)."""
+        super()._save_pretrained(save_directory, state_dict=state_dict)
+        if self.config.encoder_path:
+            if self._encoder_for_bundle is None:
+                from lerobot_vip.encoders import load_video_encoder
+
+                self._encoder_for_bundle = load_video_encoder(self.config.encoder_path)
+            bundle_encoder(self.config.encoder_path, save_directory, self._encoder_for_bundle)
 
     def get_optim_params(self) -> dict:
         return self.parameters()

@@ -41,6 +41,7 @@ from lerobot.utils.constants import OBS_STATE
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
 from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
+from lerobot_vip.embedding_provenance import check_encoder, read_embedding_record
 from lerobot_vip.episode_values import (
     DESIGNS,
     OBS_EPISODE_VALUE,
@@ -75,11 +76,14 @@ RETRIEVAL_SETTINGS = (
 _LAST_LOADED_POLICY_SETTINGS: dict[str, Any] = {}
 
 
-def publish_policy_retrieval_settings(config: ViPConfig) -> None:
+def publish_policy_retrieval_settings(config: ViPConfig, encoder_path: str | None = None) -> None:
     """Called by ViPPolicy.__init__ for a loaded checkpoint: hand its prompt/encoder settings to the next
-    retrieval step built in this process (its saved preprocessor)."""
+    retrieval step built in this process (its saved preprocessor); ``encoder_path``, the checkpoint's own copy
+    of f_theta when it has one, replaces the config's."""
     _LAST_LOADED_POLICY_SETTINGS.clear()
     _LAST_LOADED_POLICY_SETTINGS.update({name: getattr(config, name) for name in RETRIEVAL_SETTINGS})
+    if encoder_path:
+        _LAST_LOADED_POLICY_SETTINGS["encoder_path"] = encoder_path
 
 
 @ProcessorStepRegistry.register(name="vip_prompt_retrieval")
@@ -133,6 +137,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
     # feature encoder that computed them (VideoEncoder.fingerprint)
     dvd_features: torch.Tensor | None = field(default=None, repr=False)
     dvd_features_encoder: str | None = field(default=None, repr=False)
+    # fingerprint of f_theta, the encoder that embedded the library (the dataset's meta/vip_embedding.json):
+    # the prompt encoder must match it (lerobot_vip/embedding_provenance.py)
+    library_encoder: str | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._dvd: tuple[str, Any, Any] | None = None  # (dvd_path, feature encoder, DVDLibraryScorer)
@@ -236,7 +243,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
             logger.info("ViP: prompt %s -> DVD top %d of %d library episodes", video_path, k, len(library))
             return scorer.top_k(features, k)
         if s["similarity"] == "none":
-            raise ValueError("similarity='none' retrieves nothing: the prompt's own embedding is the conditioning.")
+            raise ValueError(
+                "similarity='none' retrieves nothing: the prompt's own embedding is the conditioning."
+            )
         encoder = self._get_encoder(s["encoder_path"])
         prompt_embedding = torch.from_numpy(_encode_prompt(encoder, video_path))
         logger.info("ViP: prompt %s -> k-NN mean of %d / %d library embeddings", video_path, k, len(library))
@@ -326,8 +335,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
         if self.dvd_features is not None:
             state["library_dvd_features"] = self.dvd_features
             if self.dvd_features_encoder:
-                fingerprint = np.frombuffer(self.dvd_features_encoder.encode(), dtype=np.uint8).copy()
-                state["library_dvd_features_encoder"] = torch.from_numpy(fingerprint)
+                state["library_dvd_features_encoder"] = _text_tensor(self.dvd_features_encoder)
+        if self.library_encoder:
+            state["library_encoder_fingerprint"] = _text_tensor(self.library_encoder)
         return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -346,8 +356,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self._check_library_dim(library)
         self.library = library
         self.dvd_features = state.get("library_dvd_features")
-        saved = state.get("library_dvd_features_encoder")
-        self.dvd_features_encoder = bytes(saved.numpy().tobytes()).decode() if saved is not None else None
+        self.dvd_features_encoder = _tensor_text(state.get("library_dvd_features_encoder"))
+        self.library_encoder = _tensor_text(state.get("library_encoder_fingerprint"))
         self._dvd = None
         self._cache.clear()
 
@@ -390,7 +400,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "The ViP preprocessor has no embedding library: build the processors with the training dataset's "
                 "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
             )
-        if similarity in ("dvd", "none"):  # the discriminator ranks the rows / no search: the keys' own search unused
+        if similarity in (
+            "dvd",
+            "none",
+        ):  # the discriminator ranks the rows / no search: the keys' own search unused
             return self.library
         if self.library.similarity != similarity:
             self.library = self.library.with_similarity(similarity)
@@ -422,7 +435,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "the encoder that embedded the training dataset."
             )
         if self._encoder is None or self._encoder_loaded_from != encoder_path:
-            self._encoder = load_video_encoder(encoder_path, expected_dim=self.embedding_dim or None)
+            encoder = load_video_encoder(encoder_path, expected_dim=self.embedding_dim or None)
+            check_encoder(self.library_encoder, encoder, str(encoder_path), "this policy's embedding library")
+            self._encoder = encoder
             self._encoder_loaded_from = encoder_path
         return self._encoder
 
@@ -432,6 +447,15 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 f"The embedding library holds {library.dim}-d embeddings but the policy uses {self.embedding_dim}-d "
                 "ones; the library and the policy must come from the same dataset."
             )
+
+
+def _text_tensor(text: str) -> torch.Tensor:
+    """A string as a uint8 tensor (processor state holds tensors only)."""
+    return torch.from_numpy(np.frombuffer(text.encode(), dtype=np.uint8).copy())
+
+
+def _tensor_text(tensor: torch.Tensor | None) -> str | None:
+    return bytes(tensor.numpy().tobytes()).decode() if tensor is not None else None
 
 
 def _batched_embedding(transition: EnvTransition, observation: dict[str, Any]) -> EnvTransition:
@@ -532,6 +556,21 @@ def build_library_from_dataset_meta(
     return EmbeddingLibrary(library.embeddings, library.episode_index, similarity, standardised, index, k)
 
 
+def library_encoder_fingerprint(dataset_meta: Any, encoder_path: str | None) -> str | None:
+    """The fingerprint of the encoder that embedded the dataset (its meta/vip_embedding.json; None for a dataset
+    embedded elsewhere), after checking that ``encoder_path``, the prompt encoder, is that encoder."""
+    record = read_embedding_record(getattr(dataset_meta, "root", None))
+    if record is None:
+        return None
+    fingerprint = record["encoder"]["fingerprint"]
+    if encoder_path:
+        from lerobot_vip.encoders import load_video_encoder
+
+        library = f"the dataset '{dataset_meta.root}' (embedded with '{record['encoder']['source']}')"
+        check_encoder(fingerprint, load_video_encoder(encoder_path), str(encoder_path), library)
+    return fingerprint
+
+
 def make_vip_pre_post_processors(
     config: ViPConfig,
     dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
@@ -545,7 +584,7 @@ def make_vip_pre_post_processors(
     dataset_meta = (
         dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
     )
-    library, dvd_features, dvd_features_encoder = None, None, None
+    library, dvd_features, dvd_features_encoder, library_encoder = None, None, None, None
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
         library = build_library_from_dataset_meta(
@@ -559,6 +598,7 @@ def make_vip_pre_post_processors(
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
         if config.dvd_path:
             dvd_features, dvd_features_encoder = dvd_library_features(dataset_meta, config.dvd_path, library)
+        library_encoder = library_encoder_fingerprint(dataset_meta, config.encoder_path)
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
         knn_k=config.knn_k,
@@ -575,6 +615,7 @@ def make_vip_pre_post_processors(
         library=library,
         dvd_features=dvd_features,
         dvd_features_encoder=dvd_features_encoder,
+        library_encoder=library_encoder,
     )
     retrieval._policy_settings = {}  # built from `config` itself: no settings of a previously loaded checkpoint
     s = make_default_policy_processor_steps(config, dataset_stats)

@@ -63,7 +63,11 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
     prompted = dict(tier="wild", prompt=0, translation_precision=0.5, k=4, library_base_rate=0.1,
                     prompt_seconds=0.1, episode_seconds=0.4)  # fmt: skip
     cells = [cell("random_play", t, 0.1, seed=None) for t in SIZES["smoke"].tasks]
-    cells += [cell("vip", t, s, seed=seed, **prompted) for t in SIZES["smoke"].tasks for seed, s in ((0, 0.4), (1, 0.6))]
+    cells += [
+        cell("vip", t, s, seed=seed, **prompted)
+        for t in SIZES["smoke"].tasks
+        for seed, s in ((0, 0.4), (1, 0.6))
+    ]
     cells += [cell("vip_oracle", t, 0.9, k=4, library_base_rate=0.1) for t in SIZES["smoke"].tasks]
     text = build_report(_results(cells), tmp_path)
     ours = next(line for line in text.splitlines() if line.startswith("| ViP (Ours) |"))
@@ -86,11 +90,20 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     report = main(["--size", "smoke", "--out", str(out), "--rows", *rows])
     results = json.loads((out / "results.json").read_text())
     measured = {c["row"] for c in results["cells"]}
-    assert {"random_play", "vip", "human_video_as_input", "vip_oracle", "act_play", "separability"} <= measured
+    assert {
+        "random_play",
+        "vip",
+        "human_video_as_input",
+        "vip_oracle",
+        "act_play",
+        "separability",
+    } <= measured
     ours = [c for c in results["cells"] if c["row"] == "vip"]
     assert len(ours) == 2 * len(SIZES["smoke"].tasks + SIZES["smoke"].held_out_tasks)  # 2 tiers x 1 prompt
     assert all(0.0 <= c["translation_precision"] <= 1.0 and c["k"] >= 1 for c in ours)
-    assert all(c["translation_precision"] is None for c in results["cells"] if c["row"] == "human_video_as_input")
+    assert all(
+        c["translation_precision"] is None for c in results["cells"] if c["row"] == "human_video_as_input"
+    )
     assert "ViP (Ours)" in report.read_text() and "LeRobot ACT" in report.read_text()
 
     cells = sorted((out / "cells").rglob("*.json"))

@@ -85,6 +85,9 @@ def test_conditions_run_through_lerobot_rollout(tabletop_checkpoint):
     for cell in result["cells"]:
         assert cell["episodes"] == 2 and 0.0 <= cell["success"] <= 1.0 and cell["k"] == 2
     assert result["separability"]["library_size"] == 8
+    from lerobot_vip.embedding_provenance import read_embedding_record
+
+    assert read_embedding_record(play)["camera_key"] == "observation.image"  # the builder records its encoder
 
 
 def test_a_folder_that_is_no_checkpoint_is_named(tmp_path, tabletop_checkpoint):

@@ -61,7 +61,11 @@ def test_similarity_none_hands_the_prompts_own_embedding(library, encoder_dir, p
     assert not torch.allclose(prompt_embedding, library.translate(prompt_embedding, 2))
     with pytest.raises(ValueError, match="paper design only|works with the paper design"):
         make_step(
-            library, encoder_dir, prompt_video=str(prompt_dir / "right.npy"), similarity="none", design="key_value"
+            library,
+            encoder_dir,
+            prompt_video=str(prompt_dir / "right.npy"),
+            similarity="none",
+            design="key_value",
         ).translate_video(prompt_dir / "right.npy")
 
 

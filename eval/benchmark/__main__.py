@@ -22,10 +22,14 @@ from eval.provenance import provenance
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--size", default="demo", help=f"one of {sorted(SIZES)} (default demo)")
     parser.add_argument("--out", type=Path, default=None, help="default outputs/benchmark_<size>")
-    parser.add_argument("--rows", nargs="+", default=None, help=f"a subset of the size's rows: {', '.join(ALL_ROWS)}")
+    parser.add_argument(
+        "--rows", nargs="+", default=None, help=f"a subset of the size's rows: {', '.join(ALL_ROWS)}"
+    )
     args = parser.parse_args(argv)
     size = get_size(args.size)  # an unknown size is refused with the accepted names
     unknown = [r for r in args.rows or () if r not in ALL_ROWS]

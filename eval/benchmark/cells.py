@@ -22,7 +22,9 @@ class BenchmarkMismatchError(RuntimeError):
     """An output folder that holds another size's or another version's results."""
 
 
-def cell_id(row: str, variant: int, task: str, seed: int | None = None, tier: str = "", prompt: int | None = None) -> str:
+def cell_id(
+    row: str, variant: int, task: str, seed: int | None = None, tier: str = "", prompt: int | None = None
+) -> str:
     """A cell's file stem: ``vip/v1/s0/close_drawer/wild/p0`` (parts that do not apply are left out)."""
     parts = [row, f"v{variant}"]
     if seed is not None:

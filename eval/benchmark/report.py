@@ -113,9 +113,11 @@ def build_report(results: dict, out: Path) -> str:
             avg = _mean_sd([c for c in select(cells, row=row, **where) if c["task"] in tasks])
             paper = PAPER_TABLE_II.get(row)
             lines.append(
-                f"| {LABELS[row]} | " + " | ".join(_fmt(m, s) for m, s, _, _ in per_env)
+                f"| {LABELS[row]} | "
+                + " | ".join(_fmt(m, s) for m, s, _, _ in per_env)
                 + f" | {_fmt(avg[0], avg[1])} | {paper[1] if paper else '—'} | "
-                + (" / ".join(str(x) for x in paper[0]) if paper else "—") + " |"
+                + (" / ".join(str(x) for x in paper[0]) if paper else "—")
+                + " |"
             )
 
     # --- per task, with the controls beside ------------------------------------------------------
@@ -136,7 +138,10 @@ def build_report(results: dict, out: Path) -> str:
         for v in variants:
             for task in task_list:
                 vals = [_fmt(*_mean_sd(select(cells, row=c, variant=v, task=task))[:2]) for c in controls]
-                vals += [_fmt(*_mean_sd(select(cells, row=r, variant=v, task=task, tier=t))[:2]) for r, t in prompted]
+                vals += [
+                    _fmt(*_mean_sd(select(cells, row=r, variant=v, task=task, tier=t))[:2])
+                    for r, t in prompted
+                ]
                 ours = [select(cells, row="vip", variant=v, task=task, tier=t) for t in size["tiers"]]
                 base = next((c["library_base_rate"] for o in ours for c in o), None)
                 vals.append(" / ".join(
@@ -231,7 +236,9 @@ def write_report(out: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("out", type=Path, help="a benchmark --out folder holding results.json")
     args = parser.parse_args(argv)
     print(write_report(args.out).read_text())

@@ -69,7 +69,9 @@ class Benchmark:
     # --- the whole run ----------------------------------------------------------------------------
     def run(self) -> list[dict]:
         size = self.size
-        human = stages.human_videos(self.out, size.human_clips_per_class, size.prompts_per_task, size.variants)
+        human = stages.human_videos(
+            self.out, size.human_clips_per_class, size.prompts_per_task, size.variants
+        )
         for variant in size.variants:
             if self.wants("random_play"):
                 self.random_play(variant)
@@ -77,7 +79,9 @@ class Benchmark:
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
             for variant in size.variants:
                 prompts = {
-                    tier: stages.prompt_set(self.out, human, tier, variant, self.all_tasks, size.prompts_per_task)
+                    tier: stages.prompt_set(
+                        self.out, human, tier, variant, self.all_tasks, size.prompts_per_task
+                    )
                     for tier in size.tiers
                 }
                 self.variant_seed(variant, seed, encoders, prompts)
@@ -86,7 +90,15 @@ class Benchmark:
     def variant_seed(self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path]) -> None:
         size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
         logs = self.out / "logs" / f"s{seed}_v{variant}"
-        vip_rows = ("vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "act_play", "diffusion_play")
+        vip_rows = (
+            "vip",
+            "vip_dvd",
+            "human_video_as_input",
+            "vip_random",
+            "vip_oracle",
+            "act_play",
+            "diffusion_play",
+        )
         if any(self.wants(r) for r in (*vip_rows, "k_ablation")):
             play = stages.lerobot_dataset(
                 folder / "play", logs / "play.log", variant, size.play_episodes, size.image_size,
@@ -133,7 +145,9 @@ class Benchmark:
                         variant, size.expert_episodes, size.image_size, behaviour=f"expert:{task}",
                         seed=stages.EXPERT_SEED,
                     )  # fmt: skip
-                    checkpoint = self.train_baseline(folder, logs, f"{name}_expert_{task}", demos, seed, baseline)
+                    checkpoint = self.train_baseline(
+                        folder, logs, f"{name}_expert_{task}", demos, seed, baseline
+                    )
                     self.unprompted_cells(f"{name}_expert", SavedPolicy(checkpoint), variant, seed, (task,))
 
     # --- training -----------------------------------------------------------------------------------
@@ -158,7 +172,9 @@ class Benchmark:
             "eval_seeds": [start, start + self.size.episodes - 1],
         }  # fmt: skip
 
-    def separability_cell(self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int) -> None:
+    def separability_cell(
+        self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int
+    ) -> None:
         """The robot side's own separability of a ViP policy's library (mean pairwise cosine, self-kNN
         precision per task against the base rate): it bounds both retrieval and the policy (issue 9)."""
         from eval.translation_precision import library_separability
@@ -166,7 +182,9 @@ class Benchmark:
         embeddings = policy.retrieval.library.embeddings.numpy()
 
         def measure() -> dict:
-            sep = library_separability(embeddings, outcomes, k=min(10, len(embeddings) - 1), tasks=self.all_tasks)
+            sep = library_separability(
+                embeddings, outcomes, k=min(10, len(embeddings) - 1), tasks=self.all_tasks
+            )
             return {"row": "separability", "library_of": row, "variant": variant, "seed": seed, "task": "all",
                     "episodes": 0, "success": None, "separability": sep}  # fmt: skip
 
@@ -181,7 +199,10 @@ class Benchmark:
             def measure(task=task, t=t) -> dict:
                 env = TableTopEnv(task=task, variant=variant, obs_type="state", render_mode=None)
                 start = eval_seed(variant, t)
-                wins = [bool(rollout(env, RandomKeypointPlay(), start + i)["is_success"]) for i in range(self.size.episodes)]
+                wins = [
+                    bool(rollout(env, RandomKeypointPlay(), start + i)["is_success"])
+                    for i in range(self.size.episodes)
+                ]
                 env.close()
                 return {**self._base("random_play", variant, task, None), "success": float(np.mean(wins))}
 
@@ -199,7 +220,7 @@ class Benchmark:
             for t, task in enumerate(self.all_tasks):
                 for i in range(self.size.prompts_per_task):
 
-                    def measure(task=task, t=t, i=i) -> dict:
+                    def measure(task=task, t=t, i=i, tier=tier, prompt_set=prompt_set) -> dict:
                         video = prompt_set.video_for(task, i)
                         s = {**retrieval.settings(), **overrides}
                         start = time.perf_counter()
@@ -210,7 +231,9 @@ class Benchmark:
                             conditioning = retrieval.conditioning_for_rows(rows, s)
                             precision, k = float(outcomes[task][rows.numpy()].mean()), len(rows)
                         translate_s = time.perf_counter() - start
-                        result = policy.rollout(task, variant, self.size.episodes, eval_seed(variant, t), conditioning)
+                        result = policy.rollout(
+                            task, variant, self.size.episodes, eval_seed(variant, t), conditioning
+                        )
                         return {
                             **self._base(row, variant, task, seed), "tier": tier, "prompt": i,
                             "prompt_video": str(Path(video).name), "success": float(np.mean(result["successes"])),
@@ -237,18 +260,26 @@ class Benchmark:
                         "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
                 rng = np.random.default_rng(seed)
                 try:  # one conditioning draw per episode: success varies a lot between draws
-                    draws = condition_rows(condition, task, outcomes[task], k, self.size.episodes, rng, "play")
-                except ConditionError as err:  # e.g. too few positives in a small library: reported, not fatal
+                    draws = condition_rows(
+                        condition, task, outcomes[task], k, self.size.episodes, rng, "play"
+                    )
+                except (
+                    ConditionError
+                ) as err:  # e.g. too few positives in a small library: reported, not fatal
                     return {**base, "success": None, "reason": str(err)}
                 wins = []
                 for i, rows in enumerate(draws):
                     conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows))
-                    wins += policy.rollout(task, variant, 1, eval_seed(variant, t) + i, conditioning)["successes"]
+                    wins += policy.rollout(task, variant, 1, eval_seed(variant, t) + i, conditioning)[
+                        "successes"
+                    ]
                 return {**base, "success": float(np.mean(wins))}
 
             self._report(self.store.get_or_run(cell_id(row, variant, task, seed), measure))
 
-    def unprompted_cells(self, row: str, policy: SavedPolicy, variant: int, seed: int, tasks: tuple[str, ...]) -> None:
+    def unprompted_cells(
+        self, row: str, policy: SavedPolicy, variant: int, seed: int, tasks: tuple[str, ...]
+    ) -> None:
         for task in tasks:
             t = self.all_tasks.index(task)
 

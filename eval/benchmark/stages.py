@@ -84,7 +84,9 @@ def human_videos(out: Path, clips_per_class: int, prompts_per_task: int, variant
     return path
 
 
-def prompt_set(out: Path, human: Path, tier: str, variant: int, tasks: tuple[str, ...], per_task: int) -> Path:
+def prompt_set(
+    out: Path, human: Path, tier: str, variant: int, tasks: tuple[str, ...], per_task: int
+) -> Path:
     """A prompt set (``lerobot_vip.prompts``) of ``per_task`` held-out human clips per task, for one tier
     and variant (in-workspace clips filmed in that variant; in-the-wild clips have no variant)."""
     from lerobot_vip.envs.tabletop.tasks import TASKS
@@ -126,9 +128,21 @@ def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[s
         set_aside(path)
     run(
         [
-            sys.executable, "-m", "lerobot_vip.encoders.train_encoder", "--dataset", str(human),
-            "--output-dir", str(path), "--epochs", str(epochs), "--seed", str(seed), "--threads", "2",
-            "--no-progress", *extra_args,
+            sys.executable,
+            "-m",
+            "lerobot_vip.encoders.train_encoder",
+            "--dataset",
+            str(human),
+            "--output-dir",
+            str(path),
+            "--epochs",
+            str(epochs),
+            "--seed",
+            str(seed),
+            "--threads",
+            "2",
+            "--no-progress",
+            *extra_args,
         ],  # fmt: skip
         out / "logs" / f"encoder_s{seed}.log",
     )
@@ -154,7 +168,9 @@ def lerobot_dataset(
     return path
 
 
-def lerobot_train(path: Path, log: Path, dataset: Path, seed: int, steps: int, batch_size: int, args: list[str]) -> Path:
+def lerobot_train(
+    path: Path, log: Path, dataset: Path, seed: int, steps: int, batch_size: int, args: list[str]
+) -> Path:
     """lerobot-train into ``path``; the saved policy folder. Resumes a run killed after a checkpoint."""
     checkpoint = path / "checkpoints" / "last" / "pretrained_model"
     done = path / "DONE"
@@ -171,11 +187,20 @@ def lerobot_train(path: Path, log: Path, dataset: Path, seed: int, steps: int, b
             set_aside(path)
         run(
             [
-                bin_path("lerobot-train"), "--dataset.repo_id=local/vip_tabletop", f"--dataset.root={dataset}",
-                "--policy.device=cpu", "--policy.push_to_hub=false", f"--steps={steps}",
-                f"--batch_size={batch_size}", "--num_workers=1", f"--save_freq={max(1, steps // 2)}",
-                f"--log_freq={max(1, min(100, steps // 4))}", "--wandb.enable=false", f"--seed={seed}",
-                f"--output_dir={path}", *args,
+                bin_path("lerobot-train"),
+                "--dataset.repo_id=local/vip_tabletop",
+                f"--dataset.root={dataset}",
+                "--policy.device=cpu",
+                "--policy.push_to_hub=false",
+                f"--steps={steps}",
+                f"--batch_size={batch_size}",
+                "--num_workers=1",
+                f"--save_freq={max(1, steps // 2)}",
+                f"--log_freq={max(1, min(100, steps // 4))}",
+                "--wandb.enable=false",
+                f"--seed={seed}",
+                f"--output_dir={path}",
+                *args,
             ],  # fmt: skip
             log,
         )
