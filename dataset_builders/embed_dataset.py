@@ -269,7 +269,9 @@ def main(argv: list[str] | None = None) -> None:
         f"in {time.perf_counter() - start:.1f} s"
     )
     if args.push_to_hub:
-        new.push_to_hub()
+        from lerobot_vip.publish import push_dataset
+
+        push_dataset(new.root, new.repo_id)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,27 @@ class ViPPolicy(PreTrainedPolicy):
             publish_policy_retrieval_settings(config, encoder_path=bundled)
         self.reset()
 
+    def generate_model_card(self, dataset_repo_id, model_type, license, tags, cfg=None, dataset_meta=None):
+        """LeRobot's model card (``push_model_to_hub``) with ViP's section: the library and how to prompt it."""
+        from lerobot_vip.embedding_provenance import read_embedding_record
+        from lerobot_vip.publish import TAGS, vip_card_section
+
+        card = super().generate_model_card(
+            dataset_repo_id,
+            model_type,
+            license,
+            list(set(tags or []) | set(TAGS)),
+            cfg=cfg,
+            dataset_meta=dataset_meta,
+        )
+        record = read_embedding_record(getattr(dataset_meta, "root", None))
+        card.text += vip_card_section(
+            self.config,
+            getattr(dataset_meta, "total_episodes", None),
+            record["encoder"]["fingerprint"] if record else None,
+        )
+        return card
+
     def _save_pretrained(self, save_directory, state_dict=None) -> None:
         """LeRobot's save (config + weights), plus a copy of the video encoder f_theta (checkpoint_encoder.py)."""
         super()._save_pretrained(save_directory, state_dict=state_dict)
