@@ -64,7 +64,9 @@ def push_dataset(root: str | Path, repo_id: str, private: bool | None = None) ->
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     dataset = LeRobotDataset(repo_id, root=root)
-    dataset.push_to_hub(tags=TAGS, private=private, dataset_description=dataset_description(root), paper=PAPER)
+    dataset.push_to_hub(
+        tags=TAGS, private=private, dataset_description=dataset_description(root), paper=PAPER
+    )
 
 
 def push_encoder(path: str | Path, repo_id: str, private: bool = False) -> str:
