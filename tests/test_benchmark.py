@@ -80,36 +80,29 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
 
 
 def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
-    """Human videos -> encoders -> play data -> lerobot-train (ViP, ACT) -> rollouts -> REPORT.md; then a
-    killed cell (its file removed) is the only one measured again."""
-    from eval.benchmark.__main__ import main
-    from eval.benchmark.runner import Benchmark
+    """Human videos -> encoders -> play data -> lerobot-train -> rollouts -> REPORT.md on the smoke size cut
+    to one tier and the ViP rows (CI's `make benchmark-smoke` runs every row); then a killed cell (its file
+    removed) is the only one measured again."""
+    from eval.benchmark.__main__ import run_benchmark
 
-    rows = ["random_play", "vip", "human_video_as_input", "vip_oracle", "act_play"]
+    size = dataclasses.replace(SIZES["smoke"], tiers=("wild",), held_out_tasks=())
+    rows = ("random_play", "vip", "human_video_as_input", "vip_oracle")
     out = tmp_path / "bench"
-    report = main(["--size", "smoke", "--out", str(out), "--rows", *rows])
+    report = run_benchmark(size, out, rows, argv=[])
     results = json.loads((out / "results.json").read_text())
-    measured = {c["row"] for c in results["cells"]}
-    assert {
-        "random_play",
-        "vip",
-        "human_video_as_input",
-        "vip_oracle",
-        "act_play",
-        "separability",
-    } <= measured
+    assert {c["row"] for c in results["cells"]} == {*rows, "separability"}
     ours = [c for c in results["cells"] if c["row"] == "vip"]
-    assert len(ours) == 2 * len(SIZES["smoke"].tasks + SIZES["smoke"].held_out_tasks)  # 2 tiers x 1 prompt
+    assert len(ours) == len(size.tasks)  # one tier, one prompt per task
     assert all(0.0 <= c["translation_precision"] <= 1.0 and c["k"] >= 1 for c in ours)
     assert all(
         c["translation_precision"] is None for c in results["cells"] if c["row"] == "human_video_as_input"
     )
-    assert "ViP (Ours)" in report.read_text() and "LeRobot ACT" in report.read_text()
+    assert "ViP (Ours)" in report.read_text() and "Human video as input" in report.read_text()
 
     cells = sorted((out / "cells").rglob("*.json"))
     stamps = {p: p.stat().st_mtime_ns for p in cells}
     killed = out / "cells" / "vip" / "v1" / "s0" / "close_drawer" / "wild" / "p0.json"
     killed.unlink()
-    Benchmark(SIZES["smoke"], out, tuple(rows)).run()
+    run_benchmark(size, out, rows, argv=[])
     assert killed.exists()
     assert all(p.stat().st_mtime_ns == stamps[p] for p in cells if p != killed)

@@ -17,7 +17,7 @@ from pathlib import Path
 from eval.benchmark.cells import BENCHMARK_VERSION
 from eval.benchmark.report import write_report
 from eval.benchmark.runner import Benchmark
-from eval.benchmark.sizes import ALL_ROWS, SIZES, get_size
+from eval.benchmark.sizes import ALL_ROWS, SIZES, BenchmarkSize, get_size
 from eval.provenance import provenance
 
 
@@ -39,11 +39,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def main(argv: list[str] | None = None) -> Path:
-    args = parse_args(argv)
-    size = get_size(args.size)
+def run_benchmark(
+    size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None, argv: list[str] | None
+) -> Path:
+    """Every cell of ``size`` not yet under ``out``, then results.json and REPORT.md; the report's path."""
     start = time.perf_counter()
-    benchmark = Benchmark(size, args.out, tuple(args.rows) if args.rows else None)
+    benchmark = Benchmark(size, out, rows)
     cells = benchmark.run()
     results = {
         "benchmark_version": BENCHMARK_VERSION,
@@ -54,11 +55,16 @@ def main(argv: list[str] | None = None) -> Path:
         "minutes": (time.perf_counter() - start) / 60,
         "cells": cells,
     }
-    (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    report = write_report(args.out)
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    report = write_report(out)
     print(report.read_text())
     print(f"benchmark ({size.name}) finished in {results['minutes']:.1f} min: {report}")
     return report
+
+
+def main(argv: list[str] | None = None) -> Path:
+    args = parse_args(argv)
+    return run_benchmark(get_size(args.size), args.out, tuple(args.rows) if args.rows else None, argv)
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ class CellStore:
         self.root = self.out / "cells"
         manifest = self.out / "benchmark.json"
         wanted = {"benchmark_version": BENCHMARK_VERSION, "size": size_name, "size_config": size_config}
+        wanted = json.loads(json.dumps(wanted))  # as it reads back (tuples become lists)
         if manifest.exists():
             have = json.loads(manifest.read_text())
             if have != wanted:
