@@ -7,8 +7,8 @@
 #   STEPS=16000 scripts/policy_ceiling_run.sh play3000 1 3000 r15_kv_time_16000_play3000   (default 8000 steps)
 #
 # Everything goes under outputs/ceiling/: LIB (the LeRobotDataset), RUN (the training output), RUN.json (the
-# ceiling), logs/. The encoder is the demo's: copy `make demo`'s outputs/demo/encoders to
-# outputs/ceiling/demo_encoders first (cp -r outputs/demo/encoders outputs/ceiling/demo_encoders).
+# ceiling), logs/. The encoder is the demo's: copy `make demo`'s outputs/demo/s0/encoders to
+# outputs/ceiling/demo_encoders first (cp -r outputs/demo/s0/encoders outputs/ceiling/demo_encoders).
 set -euo pipefail
 lib=$1; variant=$2; episodes=$3; run=$4; shift 4
 cd "$(dirname "$0")/.."
