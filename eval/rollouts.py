@@ -115,11 +115,13 @@ class SavedPolicy:
         episodes: int,
         seed: int,
         conditioning: dict[str, torch.Tensor] | None = None,
+        videos_dir: Path | None = None,
     ) -> dict[str, Any]:
-        """Episodes ``seed .. seed + episodes - 1``: {"successes": [bool], "seconds": wall time}.
+        """Episodes ``seed .. seed + episodes - 1``: {"successes": [bool], "seconds": wall time, "video_paths"}.
 
         ``conditioning`` is what a ViP policy is handed for the whole cell (required for ViP, refused for
-        other policy types, which take no prompt)."""
+        other policy types, which take no prompt); with ``videos_dir`` the first episode is also saved as an
+        MP4 of the env's render there (LeRobot's own episode video)."""
         from lerobot.scripts.lerobot_eval import eval_policy
 
         if self.retrieval is not None:
@@ -136,11 +138,13 @@ class SavedPolicy:
         env, env_pre, env_post = self._env(task, variant)
         start = time.perf_counter()
         info = eval_policy(
-            env, self.policy, env_pre, env_post, self.pre, self.post, n_episodes=episodes, start_seed=seed
-        )
+            env, self.policy, env_pre, env_post, self.pre, self.post, n_episodes=episodes, start_seed=seed,
+            max_episodes_rendered=1 if videos_dir else 0, videos_dir=videos_dir,
+        )  # fmt: skip
         return {
             "successes": [bool(e["success"]) for e in info["per_episode"]],
             "seconds": time.perf_counter() - start,
+            "video_paths": info.get("video_paths", []),
         }
 
     def close(self) -> None:

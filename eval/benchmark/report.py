@@ -211,6 +211,13 @@ def build_report(results: dict, out: Path) -> str:
                   "policy, ViP (Oracle, k) at precision 1 and ViP (Random) at the library's base rate.", "",
                   f"![success vs translation precision]({png.name})"]  # fmt: skip
 
+    # --- what it looks like ----------------------------------------------------------------------------
+    gifs = sorted((out / "media").glob("*.gif"))
+    if gifs:
+        lines += ["", "## Prompts and rollouts", "", "The first held-out prompt of each task beside ViP's rollout "
+                  "on that task's first evaluation episode:", ""]  # fmt: skip
+        lines += [f"![{g.stem}](media/{g.name})" for g in gifs]
+
     # --- time per episode ----------------------------------------------------------------------------
     lines += ["", "## Time on this CPU", "", "| row | prompt encoding + retrieval (s, median) | rollout per episode (s, median) |",
               "|---|---|---|"]  # fmt: skip

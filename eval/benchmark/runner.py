@@ -26,6 +26,7 @@ translation precision only; the *_expert rows use labelled robot demos and are m
 
 from __future__ import annotations
 
+import tempfile
 import time
 from pathlib import Path
 
@@ -114,6 +115,8 @@ class Benchmark:
             for row in ("vip", "vip_dvd", "human_video_as_input"):
                 if self.wants(row):
                     self.prompted_cells(row, policy, outcomes, variant, seed, prompts, ROW_SETTINGS[row])
+            if self.wants("vip"):
+                self.media(policy, variant, seed, prompts)
             for k in size.k_ablation if self.wants("k_ablation") else ():
                 self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
                                     tiers=("wild",))  # fmt: skip
@@ -171,6 +174,29 @@ class Benchmark:
             "row": row, "variant": variant, "task": task, "seed": seed, "episodes": self.size.episodes,
             "eval_seeds": [start, start + self.size.episodes - 1],
         }  # fmt: skip
+
+    def media(self, policy: SavedPolicy, variant: int, seed: int, prompts: dict[str, Path]) -> None:
+        """``media/v<v>_s<s>_<task>.gif`` per paper task: the first prompt of the first tier beside ViP's
+        rollout on that cell's first evaluation episode."""
+        from eval.benchmark.media import prompt_beside_rollout
+        from lerobot_vip.prompts import PromptSet
+        from lerobot_vip.video_io import read_video
+
+        tier = next(iter(prompts))
+        prompt_set = PromptSet.from_json(prompts[tier])
+        for task in self.size.tasks:
+            gif = self.out / "media" / f"v{variant}_s{seed}_{task}.gif"
+            if gif.exists():
+                continue
+            video = prompt_set.video_for(task, 0)
+            conditioning = policy.retrieval.translate_video(video, policy.retrieval.settings())
+            with tempfile.TemporaryDirectory() as tmp:
+                result = policy.rollout(task, variant, 1, eval_seed(variant, self.all_tasks.index(task)),
+                                        conditioning, videos_dir=Path(tmp))  # fmt: skip
+                rollout = read_video(result["video_paths"][0])
+            outcome = "success" if result["successes"][0] else "failure"
+            prompt_beside_rollout(read_video(video), rollout, gif, f"human prompt ({tier})",
+                                  f"ViP, env {variant}: {task} ({outcome})")  # fmt: skip
 
     def separability_cell(
         self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int
