@@ -70,9 +70,10 @@ RETRIEVAL_SETTINGS = (
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
 # --policy.path=... --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the
 # saved preprocessor, whose step config was frozen at training time and which LeRobot builds without the
-# policy's config. A step loaded from a checkpoint copies these once, when it is built (right after its
-# policy in every LeRobot loading path), and keeps its copy: loading another checkpoint later in the same
-# process changes neither the first step's settings nor its translations.
+# policy's config. The first step built after a policy is loaded (its own preprocessor, in every LeRobot
+# loading path) takes these and keeps them; they are then cleared, so a pipeline loaded later without a policy
+# never inherits another checkpoint's prompt or encoder, and loading another checkpoint changes neither the
+# first step's settings nor its translations.
 _LAST_LOADED_POLICY_SETTINGS: dict[str, Any] = {}
 
 
@@ -148,6 +149,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
         self._neighbourhood_means: torch.Tensor | None = None  # (N, D), for knn_smoothing
         self._policy_settings = dict(_LAST_LOADED_POLICY_SETTINGS) if self.use_policy_settings else {}
+        if self.use_policy_settings:
+            _LAST_LOADED_POLICY_SETTINGS.clear()  # taken by this step only
         KnnK.parse(self.knn_k)
         if not 0.0 <= self.knn_smoothing <= 1.0:
             raise ValueError(f"knn_smoothing must be a probability in [0, 1], got {self.knn_smoothing}.")
