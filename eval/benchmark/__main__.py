@@ -55,6 +55,13 @@ def run_benchmark(
         "minutes": (time.perf_counter() - start) / 60,
         "cells": cells,
     }
+    # every invocation of this --out (a resumed run is several), so the report can say what the whole run cost
+    invocations = (
+        json.loads((out / "invocations.json").read_text()) if (out / "invocations.json").exists() else []
+    )
+    invocations.append({"minutes": results["minutes"], "finished": time.strftime("%Y-%m-%d %H:%M:%S")})
+    (out / "invocations.json").write_text(json.dumps(invocations, indent=1))
+    results["invocations"] = invocations
     (out / "results.json").write_text(json.dumps(results, indent=1))
     report = write_report(out)
     print(report.read_text())

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-HEIGHT = 192  # both panels are scaled to this height
+HEIGHT = 144  # both panels are scaled to this height (1.5x the 96 px camera)
+FRAME_STEP = 2  # every other control step: half the file, still smooth at 5 fps
 
 
 def _panel(frame: np.ndarray, caption: str) -> Image.Image:
@@ -19,9 +20,10 @@ def _panel(frame: np.ndarray, caption: str) -> Image.Image:
 
 def prompt_beside_rollout(
     prompt_frames: np.ndarray, rollout_frames: np.ndarray, path: Path, prompt_caption: str, rollout_caption: str,
-    fps: float = 10.0,
+    fps: float = 5.0,
 ) -> Path:  # fmt: skip
     """GIF of the prompt (T_p, H, W, 3), resampled to the rollout's length, left of the rollout (T_r, H, W, 3)."""
+    rollout_frames = rollout_frames[::FRAME_STEP]
     idx = np.linspace(0, len(prompt_frames) - 1, len(rollout_frames)).round().astype(int)
     frames = []
     for p, r in zip(prompt_frames[idx], rollout_frames, strict=True):

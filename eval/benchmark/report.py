@@ -86,7 +86,7 @@ def build_report(results: dict, out: Path) -> str:
         "",
         f"Made by `{results['provenance']['command']}` on {results['provenance']['machine']} "
         f"({', '.join(f'{k} {v}' for k, v in results['provenance']['versions'].items())}); "
-        f"{results.get('minutes', float('nan')):.0f} min. Regenerate this file from results.json alone: "
+        f"{_minutes(results)}. Regenerate this file from results.json alone: "
         f"`python -m eval.benchmark.report {out}`.",
         "",
         f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
@@ -176,17 +176,20 @@ def build_report(results: dict, out: Path) -> str:
                          + " | ".join(f"{sep[t]['precision']:.2f} ({sep[t]['base_rate']:.2f})" for t in tasks) + " |")  # fmt: skip
 
     # --- the k ablation (Fig. 4) -------------------------------------------------------------------
-    k_rows = sorted({c["row"] for c in cells if c["row"].startswith("vip_k")},
-                    key=lambda r: min(c["k"] for c in select(cells, row=r)))  # fmt: skip
+    k_rows = {c["row"] for c in cells if c["row"].startswith("vip_k")}
+    if k_rows and select(cells, row="vip", tier="wild"):
+        k_rows.add("vip")  # ViP (ours) at the checkpoint's own k
+    k_rows = sorted(k_rows, key=lambda r: min(c["k"] for c in select(cells, row=r)))
     if k_rows:
         lines += ["", "## The k ablation (the paper's Fig. 4; wild prompts, the paper's tasks)", "",
                   "| k | k in episodes | success % | translation precision |", "|---|---|---|---|"]  # fmt: skip
         points = []
         for row in k_rows:
-            ks = [c for c in select(cells, row=row) if c["task"] in tasks]
+            ks = [c for c in select(cells, row=row, tier="wild") if c["task"] in tasks]
             mean, sd, _, _ = _mean_sd(ks)
             prec = float(np.mean([c["translation_precision"] for c in ks]))
-            lines.append(f"| {row.removeprefix('vip_k')} | {ks[0]['k']} | {_fmt(mean, sd)} | {prec:.2f} |")
+            name = f"{ks[0]['knn_k']} (ViP (Ours))" if row == "vip" else row.removeprefix("vip_k")
+            lines.append(f"| {name} | {ks[0]['k']} | {_fmt(mean, sd)} | {prec:.2f} |")
             points.append((ks[0]["k"], mean))
         png = line_plot(points, out / "k_ablation.png", "k (library episodes averaged)", "success %",
                         "ViP success vs k (wild prompts)")  # fmt: skip
@@ -233,6 +236,12 @@ def build_report(results: dict, out: Path) -> str:
     lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run: "
               "this project's DVD discriminator is trained on human videos only."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _minutes(results: dict) -> str:
+    runs = results.get("invocations") or [{"minutes": results.get("minutes", float("nan"))}]
+    total = sum(r["minutes"] for r in runs)
+    return f"{total:.0f} min" + (f" over {len(runs)} invocations (resumed)" if len(runs) > 1 else "")
 
 
 def write_report(out: Path) -> Path:

@@ -196,7 +196,7 @@ class Benchmark:
                 rollout = read_video(result["video_paths"][0])
             outcome = "success" if result["successes"][0] else "failure"
             prompt_beside_rollout(read_video(video), rollout, gif, f"human prompt ({tier})",
-                                  f"ViP, env {variant}: {task} ({outcome})")  # fmt: skip
+                                  f"ViP, env {variant}\n{task}: {outcome}")  # fmt: skip
 
     def separability_cell(
         self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int
