@@ -40,6 +40,7 @@ LABELS = {
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
 }
 PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip")
+REFERENCES = ("act_play", "diffusion_play", "act_expert", "diffusion_expert")  # LeRobot's policies, no prompt
 
 
 def load_results(path: Path) -> dict:
@@ -104,7 +105,7 @@ def build_report(results: dict, out: Path) -> str:
                   "the last columns.", "",
                   "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg | paper avg | paper per env |",
                   "|---|" + "---|" * (len(variants) + 3)]  # fmt: skip
-        for row in ("random_play", "vip_random", "vip_oracle", *PROMPTED):
+        for row in ("random_play", "vip_random", "vip_oracle", *PROMPTED, *REFERENCES):
             if row not in rows_run:
                 continue
             where = {"tier": tier} if row in PROMPTED else {}
@@ -119,6 +120,23 @@ def build_report(results: dict, out: Path) -> str:
                 + (" / ".join(str(x) for x in paper[0]) if paper else "—")
                 + " |"
             )
+
+        order = [(r, _mean_sd([c for c in select(cells, row=r, tier=tier) if c["task"] in tasks])[0])
+                 for r in ("vip", "vip_dvd", "vip_cosine", "human_video_as_input") if r in rows_run]  # fmt: skip
+        order = [(r, m) for r, m in order if m is not None]
+        if len(order) >= 2:
+            holds = all(a[1] > b[1] for a, b in zip(order, order[1:], strict=False))
+            lines += ["", "The paper's ordering (ours > DVD similarity > cosine > human video as input): "
+                      + ", ".join(f"{LABELS[r]} {m:.1f}" for r, m in order)
+                      + (" — holds." if holds else " — does not hold here.")]  # fmt: skip
+        ours = _mean_sd([c for c in select(cells, row="vip", tier=tier) if c["task"] in tasks])[0]
+        oracle = _mean_sd([c for c in select(cells, row="vip_oracle") if c["task"] in tasks])[0]
+        if ours is not None and ours < PAPER_TABLE_II["vip"][1]:
+            lines += ["", f"ViP (ours) falls short of the paper ({ours:.1f}% against 71.3%). "
+                      + (f"Handed k episodes that really do the task, the same policy succeeds {oracle:.1f}% of the "
+                         "time (ViP (Oracle, k)), so " if oracle is not None else "")
+                      + "the loss splits between the policy (Oracle below 100%) and retrieval (translation "
+                      "precision in the per-task table, against the base rate)."]  # fmt: skip
 
     # --- per task, with the controls beside ------------------------------------------------------
     def per_task_tables(task_list: list[str], title: str) -> None:
