@@ -10,7 +10,9 @@ rerun with the same command loses at most the cell (or the training) in progress
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import shlex
 import time
 from pathlib import Path
 
@@ -30,6 +32,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--rows", nargs="+", default=None, help=f"a subset of the size's rows: {', '.join(ALL_ROWS)}"
     )
+    parser.add_argument(
+        "--vip-args", default="", help="extra lerobot-train flags for every ViP training, e.g. "
+        "'--policy.design=key_value --policy.value_aggregate=mean --policy.time_input=true' (recorded in results)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     size = get_size(args.size)  # an unknown size is refused with the accepted names
     unknown = [r for r in args.rows or () if r not in ALL_ROWS]
@@ -71,7 +77,8 @@ def run_benchmark(
 
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
-    return run_benchmark(get_size(args.size), args.out, tuple(args.rows) if args.rows else None, argv)
+    size = dataclasses.replace(get_size(args.size), vip_args=tuple(shlex.split(args.vip_args)))
+    return run_benchmark(size, args.out, tuple(args.rows) if args.rows else None, argv)
 
 
 if __name__ == "__main__":

@@ -93,7 +93,8 @@ def build_report(results: dict, out: Path) -> str:
         f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
         f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed); training seeds "
         f"{size['seeds']}; play library {size['play_episodes']} random-play episodes per variant; ViP "
-        f"{size['train_steps']} steps, batch {size['batch_size']}. Every row of a (variant, task) runs on the same "
+        f"{size['train_steps']} steps, batch {size['batch_size']}, recipe "
+        f"{' '.join(size.get('vip_args') or []) or 'the paper design (defaults)'}. Every row of a (variant, task) runs on the same "
         "evaluation seeds. Zero-shot: the encoders saw human videos only and ViP never saw a task label.",
     ]
     lines += [f"Note: {n}." for n in size.get("notes", [])]

@@ -108,7 +108,7 @@ class Benchmark:
         if any(self.wants(r) for r in (*vip_rows[:5], "k_ablation")):
             dvd = ["--policy.dvd_path=" + str(encoders)] if self.wants("vip_dvd") else []
             checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
-                                    f"--policy.encoder_path={encoders / 'vip'}", *dvd])  # fmt: skip
+                                    f"--policy.encoder_path={encoders / 'vip'}", *dvd, *size.vip_args])  # fmt: skip
             policy = SavedPolicy(checkpoint)
             outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
             self.separability_cell("vip", policy, outcomes, variant, seed)
@@ -130,7 +130,7 @@ class Benchmark:
                 encoder=encoders / "backbone_cosine",
             )  # fmt: skip
             checkpoint = self.train(folder, logs, "vip_cosine", play_cosine, seed, ["--policy.type=vip",
-                                    f"--policy.encoder_path={encoders / 'backbone_cosine'}"])  # fmt: skip
+                                    f"--policy.encoder_path={encoders / 'backbone_cosine'}", *size.vip_args])  # fmt: skip
             policy = SavedPolicy(checkpoint)
             outcomes = library_outcomes(play_cosine, policy.retrieval.library.episode_index)
             self.separability_cell("vip_cosine", policy, outcomes, variant, seed)
@@ -249,6 +249,10 @@ class Benchmark:
                     def measure(task=task, t=t, i=i, tier=tier, prompt_set=prompt_set) -> dict:
                         video = prompt_set.video_for(task, i)
                         s = {**retrieval.settings(), **overrides}
+                        if s["similarity"] == "none" and retrieval.design != "paper":
+                            return {**self._base(row, variant, task, seed), "tier": tier, "prompt": i, "success": None,
+                                    "reason": f"the prompt's own embedding cannot condition the {retrieval.design} "
+                                    "design (its policy takes a retrieved episode's value)"}  # fmt: skip
                         start = time.perf_counter()
                         if s["similarity"] == "none":
                             conditioning, precision, k = retrieval.translate_video(video, s), None, None

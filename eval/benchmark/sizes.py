@@ -94,6 +94,9 @@ class BenchmarkSize:
     act: LeRobotBaseline
     diffusion: LeRobotBaseline
     notes: tuple[str, ...] = field(default=())
+    vip_args: tuple[str, ...] = field(
+        default=()
+    )  # extra lerobot-train flags of every ViP training (a recipe)
 
     def as_dict(self) -> dict:
         return asdict(self)
