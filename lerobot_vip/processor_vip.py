@@ -403,10 +403,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 "The ViP preprocessor has no embedding library: build the processors with the training dataset's "
                 "metadata (lerobot-train does this) or load a checkpoint trained with lerobot_vip."
             )
-        if similarity in (
-            "dvd",
-            "none",
-        ):  # the discriminator ranks the rows / no search: the keys' own search unused
+        # "dvd": the discriminator ranks the rows; "none": nothing is searched. The keys' own search is unused.
+        if similarity in ("dvd", "none"):
             return self.library
         if self.library.similarity != similarity:
             self.library = self.library.with_similarity(similarity)

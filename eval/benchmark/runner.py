@@ -40,7 +40,9 @@ from eval.policy_ceiling import condition_rows, library_outcomes
 from eval.rollouts import SavedPolicy
 
 EVAL_SEED = 1_000_000
-PROMPTED_ROWS = ("vip", "vip_cosine", "vip_dvd", "human_video_as_input")
+# rows measured on the ViP checkpoint trained on the play data, and every row that needs that play data
+ON_VIP_CHECKPOINT = ("vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "k_ablation")
+ON_PLAY_DATA = (*ON_VIP_CHECKPOINT, "act_play", "diffusion_play")
 ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkpoint's preprocessor
     "vip": {},
     "vip_cosine": {},
@@ -91,21 +93,12 @@ class Benchmark:
     def variant_seed(self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path]) -> None:
         size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
         logs = self.out / "logs" / f"s{seed}_v{variant}"
-        vip_rows = (
-            "vip",
-            "vip_dvd",
-            "human_video_as_input",
-            "vip_random",
-            "vip_oracle",
-            "act_play",
-            "diffusion_play",
-        )
-        if any(self.wants(r) for r in (*vip_rows, "k_ablation")):
+        if any(self.wants(r) for r in ON_PLAY_DATA):
             play = stages.lerobot_dataset(
                 folder / "play", logs / "play.log", variant, size.play_episodes, size.image_size,
                 encoder=encoders / "vip",
             )  # fmt: skip
-        if any(self.wants(r) for r in (*vip_rows[:5], "k_ablation")):
+        if any(self.wants(r) for r in ON_VIP_CHECKPOINT):
             dvd = ["--policy.dvd_path=" + str(encoders)] if self.wants("vip_dvd") else []
             checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
                                     f"--policy.encoder_path={encoders / 'vip'}", *dvd, *size.vip_args])  # fmt: skip
