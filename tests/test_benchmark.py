@@ -13,8 +13,9 @@ from eval.benchmark.sizes import SIZES
 
 
 def test_unknown_size_and_rows_are_refused_with_the_accepted_names(capsys):
-    with pytest.raises(ValueError, match="Unknown benchmark size 'huge'.*demo.*full.*smoke"):
+    with pytest.raises(SystemExit):
         parse_args(["--size", "huge"])
+    assert "Unknown benchmark size 'huge'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         parse_args(["--size", "smoke", "--rows", "vip", "nonsense"])
     assert "unknown rows ['nonsense']" in capsys.readouterr().err

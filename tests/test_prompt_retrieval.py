@@ -266,7 +266,9 @@ def test_each_loaded_checkpoint_keeps_its_own_retrieval_settings(
     )
     assert fresh.steps[2].settings()["knn_k"] == "2" and fresh.steps[2].settings()["prompt_video"] is None
     # a pipeline loaded later without its policy keeps its saved settings: the last policy's went to its own step
-    alone = PolicyProcessorPipeline.from_pretrained(tmp_path / "a", config_filename="policy_preprocessor.json")
+    alone = PolicyProcessorPipeline.from_pretrained(
+        tmp_path / "a", config_filename="policy_preprocessor.json"
+    )
     step = next(s for s in alone.steps if isinstance(s, ViPPromptRetrievalStep))
     assert step.settings()["knn_k"] == "1" and step.settings()["prompt_video"] is None
 

@@ -37,7 +37,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "'--policy.design=key_value --policy.value_aggregate=mean --policy.time_input=true' (recorded in results)",
     )  # fmt: skip
     args = parser.parse_args(argv)
-    size = get_size(args.size)  # an unknown size is refused with the accepted names
+    try:
+        size = get_size(args.size)  # an unknown size is refused with the accepted names
+    except ValueError as err:
+        parser.error(str(err))
     unknown = [r for r in args.rows or () if r not in ALL_ROWS]
     if unknown:
         parser.error(f"unknown rows {unknown}: choose from {', '.join(ALL_ROWS)}")

@@ -44,6 +44,11 @@ REFERENCES = ("act_play", "diffusion_play", "act_expert", "diffusion_expert")  #
 
 
 def load_results(path: Path) -> dict:
+    if not Path(path).is_file():
+        raise FileNotFoundError(
+            f"'{path}' not found: pass a folder made by `python -m eval.benchmark --out DIR` (it writes results.json "
+            "when a run finishes; rerun that command to finish a killed run)."
+        )
     results = json.loads(Path(path).read_text())
     if results.get("benchmark_version") != BENCHMARK_VERSION:
         raise BenchmarkMismatchError(
