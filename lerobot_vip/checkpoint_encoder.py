@@ -18,12 +18,14 @@ logger = logging.getLogger(__name__)
 BUNDLED_ENCODER_DIR = "video_encoder"
 
 
-def bundle_encoder(encoder_path: str, save_directory: str | Path, encoder=None) -> Path:
-    """Save the encoder of ``encoder_path`` (or the already loaded ``encoder``) into the checkpoint folder."""
+def bundle_encoder(encoder_path: str, save_directory: str | Path, encoder=None):
+    """Save the encoder of ``encoder_path`` (or the already loaded ``encoder``) into the checkpoint folder;
+    returns the encoder, so a caller saving many checkpoints loads it once."""
     from lerobot_vip.encoders import load_video_encoder
 
     encoder = encoder if encoder is not None else load_video_encoder(encoder_path)
-    return encoder.save_pretrained(Path(save_directory) / BUNDLED_ENCODER_DIR)
+    encoder.save_pretrained(Path(save_directory) / BUNDLED_ENCODER_DIR)
+    return encoder
 
 
 def bundled_encoder_dir(pretrained_path: str | Path, revision: str | None = None) -> str | None:

@@ -83,11 +83,9 @@ class ViPPolicy(PreTrainedPolicy):
         """LeRobot's save (config + weights), plus a copy of the video encoder f_theta (checkpoint_encoder.py)."""
         super()._save_pretrained(save_directory, state_dict=state_dict)
         if self.config.encoder_path:
-            if self._encoder_for_bundle is None:
-                from lerobot_vip.encoders import load_video_encoder
-
-                self._encoder_for_bundle = load_video_encoder(self.config.encoder_path)
-            bundle_encoder(self.config.encoder_path, save_directory, self._encoder_for_bundle)
+            self._encoder_for_bundle = bundle_encoder(
+                self.config.encoder_path, save_directory, self._encoder_for_bundle
+            )
 
     def get_optim_params(self) -> dict:
         return self.parameters()
