@@ -2,8 +2,9 @@
 
 x^r_i is the episode's camera stream; only the frames the encoder samples are decoded, and they are
 the same frames the encoder would pick from the full video, so embedding a dataset and embedding a
-prompt of the same frames agree exactly. The result is a new dataset (LeRobot's
-``dataset_tools.add_features``); an existing output is never overwritten.
+prompt of the same frames agree exactly. The result is a new dataset, equal to what LeRobot's
+``dataset_tools.add_features`` writes but without re-encoding the frames (``append_episode_feature``); an
+existing output is never overwritten.
 
     python -m dataset_builders.embed_dataset --repo-id local/play --root data/play \
         --encoder artifacts/encoder --camera-key observation.image --output-dir data/play_embedded
@@ -19,7 +20,7 @@ Large datasets embed in shards (contiguous episode ranges), in parallel, and res
 
 A shard writes only its episodes' embeddings (``<output>.shards/shard-00003-of-00064.npz``, atomically); the
 merge checks that the shards cover every episode exactly once with one encoder, then writes the dataset
-in one pass (LeRobot's ``add_features``) to a temporary folder renamed on success, so a failed merge
+in one pass (the column appended to the parquet files, no frame re-encoded) to a temporary folder renamed on success, so a failed merge
 leaves nothing that looks complete. Shards are not written as LeRobotDatasets merged by
 ``aggregate_datasets``: that copies every frame (images included) once more per shard and then again in
 one process, which measured as most of the play builder's time on this machine.
@@ -34,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dataset_builders.append_episode_feature import append_episode_feature
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
 from lerobot_vip.embedding_provenance import encoder_record, write_embedding_record
 from lerobot_vip.encoders import VideoEncoder, load_video_encoder
@@ -161,7 +163,6 @@ def write_embedded_dataset(
     """A copy of ``dataset`` with ``per_episode`` (E, D) on every frame of each episode, written to a temporary
     folder and renamed to ``output_dir`` once complete; returns the new dataset. ``record`` (which encoder made
     the embeddings, ``lerobot_vip.embedding_provenance``) is written into its ``meta/``."""
-    from lerobot.datasets.dataset_tools import add_features
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     output_dir = Path(output_dir)
@@ -169,11 +170,10 @@ def write_embedded_dataset(
     partial = output_dir.with_name(output_dir.name + ".partial")
     if partial.exists():
         shutil.rmtree(partial)  # a merge that was killed: it is redone from the shards
-    episode_of_frame = np.asarray(dataset.hf_dataset["episode_index"])  # (N,)
-    per_frame = per_episode[episode_of_frame]  # (N, D): constant within each episode
-    info = {"dtype": "float32", "shape": [per_episode.shape[1]], "names": None}
+    # the column appended to the parquet files as they are (equal to LeRobot's add_features, without
+    # decoding and re-encoding every image frame: dataset_builders/append_episode_feature.py)
+    append_episode_feature(dataset, OBS_VIDEO_EMBEDDING, per_episode, partial)
     repo_id = repo_id or dataset.repo_id
-    add_features(dataset, {OBS_VIDEO_EMBEDDING: (per_frame, info)}, output_dir=partial, repo_id=repo_id)
     if record is not None:
         write_embedding_record(partial, record)
     os.replace(partial, output_dir)

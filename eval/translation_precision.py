@@ -102,6 +102,42 @@ class CentredCosineSimilarity(CosineSimilarity):
         return unit(prompts - self.human_mean) @ unit(library - library.mean(0)).T  # (P, N)
 
 
+class WindowMaxSimilarity:
+    """Temporal focus (the bridge issue, item 5): a prompt scored against every window of a library episode,
+    keeping the best window, in place of one embedding of the whole episode.
+
+    A play episode is 60 steps of arm motion (three 20-step keypoint segments) in which the object changes
+    during a few; a human clip shows the action for most of its length. Window w of an episode covers steps
+    [w * stride, w * stride + length); each window is embedded as a clip by the base encoder (it samples its
+    T frames inside the window), so library videos must hold every step (``--library-frames`` = the episode
+    length). d(x^h, x^r_i) = max_w <f(x^h), f(x^r_i[window w])>. Prompts are embedded whole, as ViP does.
+    """
+
+    def __init__(self, base: CosineSimilarity, length: int, stride: int):
+        if length < 1 or stride < 1:
+            raise ValueError(f"window length and stride must be >= 1, got {length}:{stride}.")
+        self.base, self.length, self.stride = base, length, stride
+        self.name = f"{base.name}_window{length}s{stride}"
+
+    def embed(self, videos: list[np.ndarray]) -> np.ndarray:
+        return self.base.embed(videos)  # prompts: the whole clip
+
+    def embed_library(self, videos: list[np.ndarray]) -> np.ndarray:
+        steps = len(videos[0])
+        if steps < self.length:
+            raise ValueError(
+                f"{self.name}: library episodes hold {steps} frames, fewer than the window ({self.length}); "
+                "build the library with every step (--library-frames 60)."
+            )
+        starts = range(0, steps - self.length + 1, self.stride)
+        windows = [v[s : s + self.length] for v in videos for s in starts]  # views, N * W clips
+        z = self.base.embed(windows)  # (N * W, D), unit norm
+        return z.reshape(len(videos), len(starts), -1)  # (N, W, D)
+
+    def scores(self, prompts: np.ndarray, library: np.ndarray) -> np.ndarray:
+        return np.einsum("pd,nwd->pnw", prompts, library).max(axis=2)  # (P, N): the best window
+
+
 class DVDScore:
     """d(x, x') = the DVD discriminator's same-task logit on head="none" encoder features. Ranked on logits, not
     on P(same task): probabilities saturate at 1.0 and would turn the top of the ranking into ties. The
@@ -209,7 +245,7 @@ def evaluate(
         prompt_emb = {p.tier: sim.embed(p.videos) for p in prompt_sets}
         per_sim: dict[str, Any] = {}
         for lib in tqdm(libraries, desc=f"{sim.name}: libraries", disable=not progress, leave=False):
-            lib_emb = sim.embed(lib.videos)
+            lib_emb = getattr(sim, "embed_library", sim.embed)(lib.videos)
             kk = resolve_k(len(lib.videos), k, k_fraction)
             per_sim[lib.name] = {
                 p.tier: translation_precision(
@@ -388,11 +424,27 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--image-size", type=int, nargs=2, default=[96, 96], help="robot camera (H, W)")
     parser.add_argument("--cache-dir", default="outputs/libraries")
     parser.add_argument("--output", default="outputs/translation_precision.json")
+    parser.add_argument(
+        "--windows", nargs="+", default=[], metavar="LENGTH:STRIDE",
+        help="temporal focus: also score each cosine similarity's prompts against every window of LENGTH "
+        "steps (every STRIDE) of a library episode, keeping the best (WindowMaxSimilarity)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--library-frames", type=int, default=None,
+        help="frames kept per library episode (default 16, the encoder's; 60 = every step, needed by --windows)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     sims = load_similarities(args.encoders, args.similarities, args.human_videos)
+    windows = [tuple(int(x) for x in w.split(":")) for w in args.windows]
+    sims += [
+        WindowMaxSimilarity(s, n, st) for s in sims if isinstance(s, CosineSimilarity) for n, st in windows
+    ]
+    library_frames = args.library_frames or (60 if windows else 16)
     prompts = load_prompt_sets(args.human_videos, args.tiers, tuple(args.tasks))
     libraries = [
-        build_play_library(v, args.num_episodes, args.seed, tuple(args.image_size), cache_dir=args.cache_dir)
+        build_play_library(
+            v, args.num_episodes, args.seed, tuple(args.image_size), library_frames, cache_dir=args.cache_dir
+        )
         for v in args.variants
     ]
     result = evaluate(sims, libraries, prompts, args.k, args.k_fraction)

@@ -36,6 +36,53 @@ def test_unknown_camera_lists_the_cameras(tmp_path, plain_dataset, pixel_encoder
         embed_dataset(plain_dataset, pixel_encoder, "observation.images.top", tmp_path / "out")
 
 
+def test_appended_column_equals_lerobots_add_features(tmp_path, plain_dataset):
+    """The fast writer (no frame re-encoded) gives what LeRobot's add_features gives: every frame's every
+    column (images decoded), the features, the stats, and the HF schema LeRobot loads with."""
+    import json
+
+    import pyarrow.parquet as pq
+    import torch
+    from lerobot.datasets.dataset_tools import add_features
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dataset_builders.append_episode_feature import append_episode_feature
+
+    per_episode = np.random.default_rng(0).normal(size=(3, 5)).astype(np.float32)
+    per_frame = per_episode[np.asarray(plain_dataset.hf_dataset["episode_index"])]
+    info = {"dtype": "float32", "shape": [5], "names": None}
+    add_features(plain_dataset, {"z": (per_frame, info)}, output_dir=tmp_path / "lerobot", repo_id="t/x")
+    append_episode_feature(plain_dataset, "z", per_episode, tmp_path / "ours")
+    ref, ours = (
+        LeRobotDataset("t/x", root=tmp_path / "lerobot"),
+        LeRobotDataset("t/x", root=tmp_path / "ours"),
+    )
+    assert (
+        ours.meta.features == ref.meta.features and len(ours) == len(ref) == plain_dataset.meta.total_frames
+    )
+    for i in range(len(ref)):
+        a, b = ref[i], ours[i]
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], torch.Tensor):
+                torch.testing.assert_close(b[key], a[key], rtol=0, atol=0)
+            else:
+                assert b[key] == a[key], key
+    for name in ("stats.json", "info.json"):
+        assert json.loads((tmp_path / "ours/meta" / name).read_text()) == json.loads(
+            (tmp_path / "lerobot/meta" / name).read_text()
+        )
+    ref_file, our_file = (sorted((tmp_path / d / "data").glob("*/*.parquet")) for d in ("lerobot", "ours"))
+    assert [p.relative_to(tmp_path / "lerobot") for p in ref_file] == [
+        p.relative_to(tmp_path / "ours") for p in our_file
+    ]
+    assert pq.read_schema(our_file[0]) == pq.read_schema(ref_file[0])
+    with pytest.raises(FileExistsError, match="already exists"):
+        append_episode_feature(plain_dataset, "z", per_episode, tmp_path / "ours")
+    with pytest.raises(ValueError, match="one \\(D,\\) row per episode"):
+        append_episode_feature(plain_dataset, "z", per_episode[:2], tmp_path / "short")
+
+
 # --- shards -------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def six_episodes(tmp_path_factory, pixel_encoder, dataset_builder):

@@ -92,3 +92,27 @@ def test_centred_cosine_centres_each_domain():
     c = library - library.mean(0)
     np.testing.assert_allclose(got, p @ (c / np.linalg.norm(c, axis=1, keepdims=True)).T, rtol=1e-5)
     assert sim.name == "pixel_stats_libcentred"
+
+
+def test_window_max_similarity_finds_the_episode_whose_window_shows_the_prompt():
+    """Temporal focus: a library episode that shows the prompt's clip in one of its windows (and unrelated
+    frames around it) scores as high as the clip itself; the whole-episode embedding does not."""
+    from eval.translation_precision import WindowMaxSimilarity
+
+    rng = np.random.default_rng(0)
+    clip = rng.integers(0, 255, (20, 16, 16, 3), dtype=np.uint8)
+    noise = [rng.integers(0, 255, (60, 16, 16, 3), dtype=np.uint8) for _ in range(4)]
+    hidden = noise[0].copy()
+    hidden[20:40] = clip  # the prompt's action in the episode's middle window
+    library = [noise[1], hidden, noise[2], noise[3]]
+    enc = PixelStatsEncoder(PixelStatsEncoderConfig(num_frames=6, image_size=16, grid_size=4))
+    whole = CosineSimilarity(enc, "pixel_stats")
+    windowed = WindowMaxSimilarity(whole, length=20, stride=10)
+    assert windowed.name == "pixel_stats_window20s10"
+    lib = windowed.embed_library(library)
+    assert lib.shape[:2] == (4, 5)  # windows start at 0, 10, 20, 30, 40
+    scores = windowed.scores(windowed.embed([clip]), lib)[0]
+    assert scores.argmax() == 1 and scores[1] == pytest.approx(1.0, abs=1e-5)
+    assert whole.scores(whole.embed([clip]), whole.embed(library))[0][1] < 0.999
+    with pytest.raises(ValueError, match="--library-frames 60"):
+        windowed.embed_library([clip[:10]])

@@ -36,6 +36,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--vip-args", default="", help="extra lerobot-train flags for every ViP training, e.g. "
         "'--policy.design=key_value --policy.value_aggregate=mean --policy.time_input=true' (recorded in results)",
     )  # fmt: skip
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=None,
+        help="training seeds (encoder and policies) in place of the size's own, e.g. a second demo seed: --seeds 1",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     try:
         size = get_size(args.size)  # an unknown size is refused with the accepted names
@@ -81,6 +85,8 @@ def run_benchmark(
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     size = dataclasses.replace(get_size(args.size), vip_args=tuple(shlex.split(args.vip_args)))
+    if args.seeds:
+        size = dataclasses.replace(size, seeds=tuple(args.seeds))
     return run_benchmark(size, args.out, tuple(args.rows) if args.rows else None, argv)
 
 
