@@ -17,6 +17,9 @@ embeddings (the paper's design), or for the key/value design also their aggregat
 - ``oracle_k``: k library episodes that do the task (retrieval at translation precision 1; k is the
   checkpoint's ``knn_k`` on its library);
 - ``oracle_1``: one such episode (the paper: "select a robot demonstration that solves the target task");
+- ``oracle_scene_<m>``: per evaluation episode, the m episodes that do the task and started from the scene
+  nearest (pixel L2 of the first camera frame) the one the episode starts from: a plan made where the
+  objects stood where they stand now;
 - ``random``: k random library episodes (the paper's ViP (Random) row);
 - ``library_mean``: the whole library (what retrieval at chance tends to);
 - ``sweep_p<p>``: k episodes of which round(p k) do the task and the rest do not, for p in ``--sweep``:
@@ -49,6 +52,10 @@ PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
 DEFAULT_SWEEP = (0.0, 0.25, 0.5, 0.75, 1.0)
 EVAL_SEED = 3_000_000
+# oracle_scene_<m>: per evaluation episode, the m library episodes that do the task and started from the
+# scene nearest the episode's own first frame (the question: does the policy follow a plan made where the
+# objects stood where they stand now?)
+SCENE_PREFIX = "oracle_scene_"
 
 
 class ConditionError(ValueError):
@@ -104,7 +111,9 @@ def condition_rows(
             )
             for _ in range(draws)
         ]
-    raise ValueError(f"Unknown condition {condition!r}: use {BASE_CONDITIONS} or sweep_p<fraction>.")
+    raise ValueError(
+        f"Unknown condition {condition!r}: use {BASE_CONDITIONS}, sweep_p<fraction> or {SCENE_PREFIX}<m>."
+    )
 
 
 def library_outcomes(dataset: Path, episode_index: torch.Tensor) -> dict[str, np.ndarray]:
@@ -123,6 +132,48 @@ def library_outcomes(dataset: Path, episode_index: torch.Tensor) -> dict[str, np
         )
     tasks = next(iter(by_episode.values())).keys()
     return {t: np.array([bool(by_episode[e][t]) for e in library_episodes]) for t in tasks}
+
+
+def library_first_frames(dataset: Path, episode_index: torch.Tensor, camera_key: str) -> np.ndarray:
+    """(N, H, W, 3) uint8: the first camera frame of each library episode (its scene before the robot moves),
+    in the library's row order, read from the play dataset's parquet files."""
+    import io
+
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+    from PIL import Image
+
+    frames: dict[int, np.ndarray] = {}
+    for path in sorted(Path(dataset).glob("data/*/*.parquet")):
+        table = pq.read_table(path, columns=[camera_key, "episode_index", "frame_index"])
+        table = table.filter(pc.equal(table["frame_index"], 0))
+        for episode, image in zip(table["episode_index"].to_pylist(), table[camera_key].to_pylist(), strict=True):
+            frames[int(episode)] = np.asarray(Image.open(io.BytesIO(image["bytes"])).convert("RGB"))
+    missing = [int(e) for e in episode_index if int(e) not in frames]
+    if missing:
+        raise ValueError(f"The dataset '{dataset}' has no first frame for library episodes {missing[:5]}.")
+    return np.stack([frames[int(e)] for e in episode_index])
+
+
+def evaluation_first_frame(task: str, variant: int, seed: int, image_size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) uint8: the camera frame evaluation episode ``seed`` starts from (the env's seeded reset,
+    as LeRobot's rollout does it)."""
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    env = TableTopEnv(task=task, variant=variant, image_size=image_size)
+    try:
+        observation, _ = env.reset(seed=seed)
+        return np.asarray(observation["pixels"])
+    finally:
+        env.close()
+
+
+def scene_nearest_rows(first_frame: np.ndarray, candidate_frames: np.ndarray, candidates: np.ndarray, m: int):
+    """The ``m`` candidate rows whose first frame is nearest (L2 over pixels) to ``first_frame``: the library
+    episodes that started from the most similar scene (object placement), ties by row."""
+    diff = candidate_frames.astype(np.float32) - first_frame.astype(np.float32)[None]
+    distance = np.sqrt((diff.reshape(len(candidates), -1) ** 2).sum(axis=1))  # (len(candidates),)
+    return candidates[np.argsort(distance, kind="stable")[:m]]
 
 
 def evaluate_checkpoint(
@@ -153,22 +204,37 @@ def evaluate_checkpoint(
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
     rng = np.random.default_rng(draw_seed)
 
+    first_frames = None  # loaded once, by the first scene-aware condition
     cells = []
     for task in tasks:
         for condition in conditions:
-            draws_rows = condition_rows(
-                condition, task, successes[task], k, draws, rng, library_name=str(dataset)
-            )
-            per_draw = np.array_split(np.arange(episodes), len(draws_rows))
             results = []
             start = time.time()
-            for rows, episode_ids in zip(draws_rows, per_draw, strict=True):
-                if len(episode_ids) == 0:
-                    continue
-                conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
-                results += saved.rollout(
-                    task, variant, len(episode_ids), seed + int(episode_ids[0]), conditioning
-                )["successes"]
+            if condition.startswith(SCENE_PREFIX):
+                # per episode: the m positives whose first frame is nearest this episode's own first frame
+                m = int(condition.removeprefix(SCENE_PREFIX))
+                positives = np.flatnonzero(successes[task])
+                condition_rows("oracle_k", task, successes[task], m, 1, rng, library_name=str(dataset))
+                if first_frames is None:
+                    first_frames = library_first_frames(dataset, library.episode_index, "observation.image")
+                for i in range(episodes):
+                    frame = evaluation_first_frame(task, variant, seed + i, saved.image_size())
+                    rows = scene_nearest_rows(frame, first_frames[positives], positives, m)
+                    conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
+                    results += saved.rollout(task, variant, 1, seed + i, conditioning)["successes"]
+                draws_rows = [None] * episodes
+            else:
+                draws_rows = condition_rows(
+                    condition, task, successes[task], k, draws, rng, library_name=str(dataset)
+                )
+                per_draw = np.array_split(np.arange(episodes), len(draws_rows))
+                for rows, episode_ids in zip(draws_rows, per_draw, strict=True):
+                    if len(episode_ids) == 0:
+                        continue
+                    conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
+                    results += saved.rollout(
+                        task, variant, len(episode_ids), seed + int(episode_ids[0]), conditioning
+                    )["successes"]
             cells.append(
                 {
                     "variant": variant,

@@ -192,3 +192,20 @@ def test_merge_refuses_results_of_other_package_versions():
     b["versions"]["torch"] = "2.10.0"
     with pytest.raises(ValueError, match="different package versions"):
         merge([a, b])
+
+
+def test_scene_nearest_picks_the_episodes_that_started_from_this_scene(tabletop_checkpoint):
+    """oracle_scene_<m>: a library episode's first frame is the frame an evaluation episode of the same seed
+    starts from (play episode i is the env's reset with seed i), so the nearest scene of seed i is episode i."""
+    from eval.policy_ceiling import evaluation_first_frame, library_first_frames, scene_nearest_rows
+
+    _, play = tabletop_checkpoint
+    rows = np.arange(8)
+    frames = library_first_frames(play, torch.as_tensor(rows), "observation.image")
+    assert frames.shape == (8, 32, 32, 3) and frames.dtype == np.uint8
+    for seed in (2, 5):
+        start = evaluation_first_frame("close_drawer", 1, seed, (32, 32))
+        np.testing.assert_array_equal(start, frames[seed])
+        assert scene_nearest_rows(start, frames, rows, 3)[0] == seed
+        candidates = rows[rows != seed]
+        assert seed not in scene_nearest_rows(start, frames[candidates], candidates, 3)
