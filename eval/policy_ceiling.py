@@ -147,7 +147,9 @@ def library_first_frames(dataset: Path, episode_index: torch.Tensor, camera_key:
     for path in sorted(Path(dataset).glob("data/*/*.parquet")):
         table = pq.read_table(path, columns=[camera_key, "episode_index", "frame_index"])
         table = table.filter(pc.equal(table["frame_index"], 0))
-        for episode, image in zip(table["episode_index"].to_pylist(), table[camera_key].to_pylist(), strict=True):
+        for episode, image in zip(
+            table["episode_index"].to_pylist(), table[camera_key].to_pylist(), strict=True
+        ):
             frames[int(episode)] = np.asarray(Image.open(io.BytesIO(image["bytes"])).convert("RGB"))
     missing = [int(e) for e in episode_index if int(e) not in frames]
     if missing:

@@ -71,6 +71,16 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
     ]
     cells += [cell("vip_oracle", t, 0.9, k=4, library_base_rate=0.1) for t in SIZES["smoke"].tasks]
     text = build_report(_results(cells), tmp_path)
+    assert "Table I (ViP with a DVD similarity trained on labelled robot demos) is not run" in text
+    table_i = [cell(r, t, s, **prompted) for t in SIZES["smoke"].tasks
+               for r, s in (("vip_dvd_seen_demos", 0.8), ("vip_dvd_unseen_demos", 0.3))]  # fmt: skip
+    with_table_i = build_report(_results(cells + table_i), tmp_path)
+    section = with_table_i.split("## Table I layout")[1].split("\n## ")[0]
+    assert "NOT zero-shot" in section
+    assert "| seen robot demos | ViP (DVD similarity) | 80.0 | 80.0 | 73.3" in section
+    assert "| unseen robot demos | ViP (DVD similarity) | 30.0 | 30.0 | 56.8" in section
+    zero_shot = with_table_i.split("## Table II layout")[1].split("\n## ")[0]
+    assert "80.0" not in zero_shot and "30.0" not in zero_shot  # never mixed into the zero-shot table
     ours = next(line for line in text.splitlines() if line.startswith("| ViP (Ours) |"))
     assert "50.0 (14.1)" in ours and "71.3" in ours  # mean and sd over the two seeds; the paper's average
     assert "| Random (random play on the evaluation seeds) | 10.0 |" in text

@@ -26,6 +26,15 @@ PAPER_TABLE_II = {
     "vip_dvd": ([50.8, 67.3, 72.6, 53.4], 61.0),
     "vip": ([79.9, 77.9, 70.6, 56.9], 71.3),
 }
+# The paper's Table I (TableTop using robot demonstrations): ViP (DVD similarity) and DVD's own planner.
+PAPER_TABLE_I = {
+    "vip_dvd_seen_demos": ([97.1, 72.0, 82.1, 42.0], 73.3, [65.2, 62.3, 53.8, 39.6], 55.2),
+    "vip_dvd_unseen_demos": ([68.2, 55.2, 60.3, 43.6], 56.8, [55.1, 51.1, 38.4, 35.0], 44.9),
+}
+TABLE_I_LABELS = {
+    "vip_dvd_seen_demos": "seen robot demos",
+    "vip_dvd_unseen_demos": "unseen robot demos",
+}
 LABELS = {
     "random_play": "Random (random play on the evaluation seeds)",
     "vip_random": "ViP (Random)",
@@ -144,6 +153,38 @@ def build_report(results: dict, out: Path) -> str:
                       + "the loss splits between the policy (Oracle below 100%) and retrieval (translation "
                       "precision in the per-task table, against the base rate)."]  # fmt: skip
 
+    # --- Table I (not zero-shot) ------------------------------------------------------------------
+    table_i = [r for r in PAPER_TABLE_I if r in rows_run]
+    if table_i:
+        lines += ["", "## Table I layout: ViP (DVD similarity) with labelled robot demos (NOT zero-shot)", "",
+                  "The DVD similarity trained on the human videos plus labelled scripted-expert robot demos "
+                  "collected in env 1 and the rearranged env 4 (those this size evaluates), of the target tasks "
+                  "(seen) or of open_drawer, push_cup_left and turn_faucet_left only (unseen); wild prompts, the "
+                  "paper's three tasks, success % (sd over training seeds). The paper's ViP and DVD-planner "
+                  "numbers in the last columns; our zero-shot ViP (DVD similarity) row beside for reference.", "",
+                  "| setting | method | " + " | ".join(f"env {v}" for v in variants)
+                  + " | avg | paper ViP avg (per env) | paper DVD avg (per env) |",
+                  "|---|---|" + "---|" * (len(variants) + 3)]  # fmt: skip
+        for row in (*table_i, "vip_dvd"):
+            if row not in rows_run:
+                continue
+            per_env = [_mean_sd([c for c in select(cells, row=row, variant=v, tier="wild") if c["task"] in tasks])
+                       for v in variants]  # fmt: skip
+            avg = _mean_sd([c for c in select(cells, row=row, tier="wild") if c["task"] in tasks])
+            paper = PAPER_TABLE_I.get(row)
+            papers = (f"{paper[1]} ({' / '.join(map(str, paper[0]))}) | {paper[3]} ({' / '.join(map(str, paper[2]))})"
+                      if paper else "— | —")  # fmt: skip
+            setting = TABLE_I_LABELS.get(row, "human videos only (zero-shot)")
+            lines.append(f"| {setting} | ViP (DVD similarity) | " + " | ".join(_fmt(m, s) for m, s, _, _ in per_env)
+                         + f" | {_fmt(avg[0], avg[1])} | {papers} |")  # fmt: skip
+        for row in table_i:
+            prec = [
+                c["translation_precision"] for c in select(cells, row=row, tier="wild") if c["task"] in tasks
+            ]
+            if prec:
+                lines.append(f"\n{TABLE_I_LABELS[row]}: mean translation precision {np.mean(prec):.2f} over "
+                             f"{len(prec)} prompt cells.")  # fmt: skip
+
     # --- per task, with the controls beside ------------------------------------------------------
     def per_task_tables(task_list: list[str], title: str) -> None:
         controls = [r for r in ("random_play", "vip_random", "vip_oracle") if r in rows_run]
@@ -257,8 +298,9 @@ def build_report(results: dict, out: Path) -> str:
     missing = [r for r in LABELS if r not in rows_run]
     if missing:
         lines += ["", "Rows not run at this size: " + ", ".join(LABELS[r] for r in missing) + "."]
-    lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run: "
-              "this project's DVD discriminator is trained on human videos only."]  # fmt: skip
+    if not table_i:
+        lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run at "
+                  "this size: add --rows vip_dvd_seen_demos vip_dvd_unseen_demos."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 

@@ -16,12 +16,16 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 | k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts (cells vip_k<k>)     |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
 |                      | the task (the lower reference)                                                     |
+| vip_dvd_seen_demos / vip_dvd_unseen_demos | the paper's Table I (NOT zero-shot): ViP ranked by a DVD
+|                      | similarity trained on human videos + labelled robot demos of the target tasks (seen) |
+|                      | or of the three other tasks only (unseen), collected in env 1 and env 4; wild prompts |
 | act_expert / diffusion_expert | the same trained per task on labelled scripted-expert demos: the         |
 |                      | single-task upper reference (R3M's place in the paper's Kitchen table)             |
 
 Zero-shot integrity: the encoders see human videos only, ViP and the *_play baselines never see a task
 label; the outcome labels of play episodes are read here for the oracle and random controls and for
-translation precision only; the *_expert rows use labelled robot demos and are marked as such.
+translation precision only; the *_expert rows and the Table I rows use labelled robot demos and are marked
+as such (the Table I rows in their own table of the report, never in the zero-shot one).
 """
 
 from __future__ import annotations
@@ -35,13 +39,16 @@ import torch
 
 from eval.benchmark import stages
 from eval.benchmark.cells import CellStore, cell_id
-from eval.benchmark.sizes import BenchmarkSize
+from eval.benchmark.sizes import HELD_OUT_TASKS, TABLE_I_DEMO_VARIANTS, TABLE_I_ROWS, BenchmarkSize
 from eval.policy_ceiling import condition_rows, library_outcomes
 from eval.rollouts import SavedPolicy
 
 EVAL_SEED = 1_000_000
 # rows measured on the ViP checkpoint trained on the play data, and every row that needs that play data
-ON_VIP_CHECKPOINT = ("vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "k_ablation")
+ON_VIP_CHECKPOINT = (
+    "vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "k_ablation", *TABLE_I_ROWS,
+)  # fmt: skip
+NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 ON_PLAY_DATA = (*ON_VIP_CHECKPOINT, "act_play", "diffusion_play")
 ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkpoint's preprocessor
     "vip": {},
@@ -87,10 +94,12 @@ class Benchmark:
                     )
                     for tier in size.tiers
                 }
-                self.variant_seed(variant, seed, encoders, prompts)
+                self.variant_seed(variant, seed, encoders, prompts, human)
         return self.store.all_cells()
 
-    def variant_seed(self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path]) -> None:
+    def variant_seed(
+        self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path], human: Path
+    ) -> None:
         size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
         logs = self.out / "logs" / f"s{seed}_v{variant}"
         if any(self.wants(r) for r in ON_PLAY_DATA):
@@ -99,7 +108,7 @@ class Benchmark:
                 encoder=encoders / "vip",
             )  # fmt: skip
         if any(self.wants(r) for r in ON_VIP_CHECKPOINT):
-            dvd = ["--policy.dvd_path=" + str(encoders)] if self.wants("vip_dvd") else []
+            dvd = ["--policy.dvd_path=" + str(encoders)] if any(map(self.wants, NEEDS_DVD_FEATURES)) else []
             checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
                                     f"--policy.encoder_path={encoders / 'vip'}", *dvd, *size.vip_args])  # fmt: skip
             policy = SavedPolicy(checkpoint)
@@ -108,6 +117,11 @@ class Benchmark:
             for row in ("vip", "vip_dvd", "human_video_as_input"):
                 if self.wants(row):
                     self.prompted_cells(row, policy, outcomes, variant, seed, prompts, ROW_SETTINGS[row])
+            for row, setting in TABLE_I_ROWS.items():  # the paper's Table I: not zero-shot, its own table
+                if self.wants(row):
+                    dvd_path = self.table_i_similarity(seed, encoders, human, setting)
+                    self.prompted_cells(row, policy, outcomes, variant, seed, prompts,
+                                        {"similarity": "dvd", "dvd_path": str(dvd_path)}, tiers=("wild",))  # fmt: skip
             if self.wants("vip"):
                 self.media(policy, variant, seed, prompts)
             for k in size.k_ablation if self.wants("k_ablation") else ():
@@ -145,6 +159,25 @@ class Benchmark:
                         folder, logs, f"{name}_expert_{task}", demos, seed, baseline
                     )
                     self.unprompted_cells(f"{name}_expert", SavedPolicy(checkpoint), variant, seed, (task,))
+
+    def table_i_similarity(self, seed: int, encoders: Path, human: Path, setting: str) -> Path:
+        """The DVD similarity of the paper's Table I for ``setting``: human videos plus labelled scripted-expert
+        demos of the target tasks (seen_robot_demos) or of the three others (unseen_robot_demos), collected in
+        env 1 and the rearranged env 4."""
+        size = self.size
+        tasks = size.tasks if setting == "seen_robot_demos" else HELD_OUT_TASKS
+        variants = tuple(v for v in TABLE_I_DEMO_VARIANTS if v in size.variants) or (1,)
+        demos = [
+            (stages.lerobot_dataset(
+                self.out / f"v{v}" / f"demos_{task}", self.out / "logs" / f"demos_v{v}_{task}.log", v,
+                size.robot_demos_per_task, size.image_size, behaviour=f"expert:{task}", seed=stages.EXPERT_SEED,
+            ), task)
+            for v in variants for task in tasks
+        ]  # fmt: skip
+        # as many pair-training steps as the human-only DVD of the same size (train_encoder's default 1500)
+        args = list(size.encoder_args)
+        steps = int(args[args.index("--dvd-steps") + 1]) if "--dvd-steps" in args else 1500
+        return stages.dvd_with_robot_demos(self.out, human, seed, encoders, setting, demos, steps)
 
     # --- training -----------------------------------------------------------------------------------
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:

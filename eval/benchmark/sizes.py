@@ -91,6 +91,7 @@ class BenchmarkSize:
     rows: tuple[str, ...]
     k_ablation: tuple[str, ...]  # knn_k values of the k-ablation row (the paper's Fig. 4)
     expert_episodes: int  # labelled scripted-expert demos per task, for the *_expert rows
+    robot_demos_per_task: int  # labelled expert demos per task and demo variant, for the Table I similarity
     act: LeRobotBaseline
     diffusion: LeRobotBaseline
     notes: tuple[str, ...] = field(default=())
@@ -115,7 +116,17 @@ ALL_ROWS: tuple[str, ...] = (
     "diffusion_play",
     "act_expert",
     "diffusion_expert",
+    "vip_dvd_seen_demos",
+    "vip_dvd_unseen_demos",
 )
+# The paper's Table I (not zero-shot): the DVD similarity is trained on human videos plus labelled robot demos
+# collected in env 1 and its rearranged version (env 4) (those of the two a size evaluates; env 1 at least), of
+# the target tasks (seen) or of the others (unseen).
+TABLE_I_ROWS: dict[str, str] = {
+    "vip_dvd_seen_demos": "seen_robot_demos",
+    "vip_dvd_unseen_demos": "unseen_robot_demos",
+}
+TABLE_I_DEMO_VARIANTS: tuple[int, ...] = (1, 4)
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
 EXPENSIVE_ROWS: tuple[str, ...] = ("vip_cosine", "diffusion_play", "act_expert", "diffusion_expert")
 
@@ -139,6 +150,7 @@ SIZES: dict[str, BenchmarkSize] = {
         rows=ALL_ROWS,
         k_ablation=("1", "25%"),
         expert_episodes=2,
+        robot_demos_per_task=1,
         act=act_baseline(steps=2, batch_size=2),
         diffusion=diffusion_baseline(steps=2, batch_size=2, image_size=32),
         notes=("plumbing only: tiny data, a few training steps; success rates mean nothing",),
@@ -162,6 +174,7 @@ SIZES: dict[str, BenchmarkSize] = {
         rows=tuple(r for r in ALL_ROWS if r not in EXPENSIVE_ROWS),
         k_ablation=("1", "5%"),
         expert_episodes=0,
+        robot_demos_per_task=10,
         act=act_baseline(steps=1000),
         diffusion=diffusion_baseline(steps=1000),
         notes=("one variant and one training seed: no spread over seeds",),
@@ -185,6 +198,7 @@ SIZES: dict[str, BenchmarkSize] = {
         rows=ALL_ROWS,
         k_ablation=("1", "0.1%", "0.5%", "1%", "2%", "5%", "10%"),
         expert_episodes=50,
+        robot_demos_per_task=50,
         act=act_baseline(steps=4000),
         diffusion=diffusion_baseline(steps=4000),
     ),

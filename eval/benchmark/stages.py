@@ -14,6 +14,8 @@ Layout under ``--out`` (s = training seed, v = variant):
     s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_cosine, act_play, diffusion_play,
                                  act_expert_<task>, diffusion_expert_<task>
     v<v>/expert_<task>/          labelled scripted-expert demos of one task (the *_expert rows only)
+    v<v>/demos_<task>/           labelled scripted-expert demos for the Table I similarity (variants 1 and 4)
+    s<s>/dvd_<setting>/          DVD trained on human videos + those demos (seen_robot_demos | unseen_robot_demos)
 """
 
 from __future__ import annotations
@@ -145,6 +147,45 @@ def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[s
             *extra_args,
         ],  # fmt: skip
         out / "logs" / f"encoder_s{seed}.log",
+    )
+    return path
+
+
+def dvd_with_robot_demos(
+    out: Path, human: Path, seed: int, encoders: Path, setting: str, demos: list[tuple[Path, str]], steps: int
+) -> Path:
+    """The paper's Table I similarity (not zero-shot): DVD trained on the human train split plus labelled
+    robot demos, ``s<seed>/dvd_<setting>`` (a ``--policy.dvd_path``); reused when complete."""
+    path = out / f"s{seed}" / f"dvd_{setting}"
+    if (path / "metrics.json").exists():
+        print(f"reusing {path}")
+        return path
+    if path.exists():
+        set_aside(path)
+    run(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_vip.encoders.train_dvd_robot_demos",
+            "--encoders",
+            str(encoders),
+            "--human-videos",
+            str(human),
+            "--output-dir",
+            str(path),
+            "--setting",
+            setting,
+            "--steps",
+            str(steps),
+            "--seed",
+            str(seed),
+            "--threads",
+            "2",
+            "--no-progress",
+            "--robot-demos",
+            *(f"{root}:{task}" for root, task in demos),
+        ],  # fmt: skip
+        out / "logs" / f"dvd_{setting}_s{seed}.log",
     )
     return path
 
