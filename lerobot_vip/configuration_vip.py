@@ -80,17 +80,18 @@ class ViPConfig(PreTrainedConfig):
         prompt_set: JSON file mapping task names to prompt videos (a path or a list of paths, relative to
             the JSON file); the env's task name picks the prompt at evaluation time.
         prompt_index: which video to use when a prompt-set entry lists several.
-        design: "paper" (the policy is conditioned on e^r, the library's keys) or "key_value" (retrieval
-            matches keys e^r, the policy is conditioned on g_psi(v^r), a code of the retrieved episodes' own
-            robot trajectory learned with the policy; ``lerobot_vip/episode_values.py``).
+        design: "key_value" (default: retrieval matches keys e^r, the policy is conditioned on g_psi(v^r), a
+            code of the retrieved episodes' own robot trajectory learned with the policy;
+            ``lerobot_vip/episode_values.py``) or "paper" (the paper's design: the policy is conditioned on
+            e^r itself, the mean of the retrieved keys).
         value_key: the per-frame dataset feature whose trajectory is v^r (key/value design): the robot's own
             ``observation.state`` (default), or ``observation.environment_state``, the simulator's object
             poses: a privileged value (no real robot has it) that serves as an upper reference only.
         value_points: frames of the episode's ``value_key`` trajectory in v^r (key/value design; 2 = first
             and last frame, i.e. what changed).
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
-        value_aggregate: how the k retrieved values combine: "medoid" (the retrieved episode nearest the
-            mean key) or "mean" (key/value design).
+        value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
+            to values) or "medoid" (the retrieved episode nearest the mean key) (key/value design).
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
     """
@@ -122,7 +123,7 @@ class ViPConfig(PreTrainedConfig):
     log_std_max: float = 2.0
     sample_actions: bool = False
     embedding_dim: int = 0
-    time_input: bool = False
+    time_input: bool = True  # measured better with the key/value design (docs/policy_ceiling.md, r5 on)
     fps: int = 0
     episode_horizon: int = 0
 
@@ -137,11 +138,13 @@ class ViPConfig(PreTrainedConfig):
     prompt_index: int = 0
 
     # Library design (issue 9)
-    design: str = "paper"
+    # key_value is the default since two paired demo seeds (docs/results/benchmark_demo*): ViP (Oracle) 35 vs 20%,
+    # ours 14 / 12 vs 5 / 3% (wild / workspace) against the paper's design; --policy.design=paper is the paper's
+    design: str = "key_value"
     value_key: str = OBS_STATE
     value_points: int = 13
     value_dim: int = 64
-    value_aggregate: str = "medoid"
+    value_aggregate: str = "mean"
     knn_smoothing: float = 0.0
 
     # Training presets

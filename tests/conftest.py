@@ -188,4 +188,5 @@ def vip_config_for_dataset(dataset, **kwargs):
         **{"knn_k": "2", **kwargs},
     )
     config.validate_features()
+    config.read_clock_from_dataset(dataset.meta)  # the default clock (time_input), as lerobot-train does
     return config

@@ -97,11 +97,23 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     from eval.benchmark.__main__ import run_benchmark
 
     size = dataclasses.replace(SIZES["smoke"], tiers=("wild",), held_out_tasks=())
-    rows = ("random_play", "vip", "human_video_as_input", "vip_oracle")
+    rows = ("random_play", "vip", "vip_paper_design", "human_video_as_input", "vip_oracle")
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
     results = json.loads((out / "results.json").read_text())
-    assert {c["row"] for c in results["cells"]} == {*rows, "separability"}
+    controls = {"vip_paper_design_random", "vip_paper_design_oracle"}  # the paper design's own controls
+    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls}
+    # the default (key/value) and the paper's design are two trainings; e^h conditions the paper's policy
+    designs = {
+        json.loads(
+            (
+                out / "s0" / "v1" / f"train_{n}" / "checkpoints" / "last" / "pretrained_model" / "config.json"
+            ).read_text()
+        )["design"]
+        for n in ("vip", "vip_paper_design")
+    }
+    assert designs == {"key_value", "paper"}
+    assert all(c["success"] is not None for c in results["cells"] if c["row"] == "human_video_as_input")
     ours = [c for c in results["cells"] if c["row"] == "vip"]
     assert len(ours) == len(size.tasks)  # one tier, one prompt per task
     assert all(0.0 <= c["translation_precision"] <= 1.0 and c["k"] >= 1 for c in ours)

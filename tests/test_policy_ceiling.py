@@ -109,10 +109,15 @@ def test_a_dataset_other_than_the_checkpoints_is_refused(tabletop_checkpoint, tm
 
 @pytest.fixture(scope="module")
 def key_value_checkpoint(tmp_path_factory, encoder_dir, tabletop_checkpoint):
-    """The same play data, trained with the key/value design and the policy's clock."""
+    """The same play data, trained with the key/value design, the policy's clock and the medoid aggregate."""
     _, play = tabletop_checkpoint
     root = tmp_path_factory.mktemp("key_value")
-    extra = ("--policy.design=key_value", "--policy.time_input=true", "--policy.value_points=5")
+    extra = (
+        "--policy.design=key_value",
+        "--policy.time_input=true",
+        "--policy.value_points=5",
+        "--policy.value_aggregate=medoid",
+    )
     return train_tiny_vip("local/play", play, encoder_dir, root / "train", steps=2, extra=extra), play
 
 

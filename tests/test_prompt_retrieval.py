@@ -214,7 +214,8 @@ def test_a_single_sample_with_its_own_embedding_is_batched_and_acted_on(tiny_dat
     """Issue 9, defect 1: the oracle path with one unbatched sample used to crash select_action."""
     from lerobot_vip.modeling_vip import ViPPolicy
 
-    config = _dataset_config(tiny_dataset, encoder_path=str(encoder_dir))
+    # the paper's design: the policy acts on the embedding it is handed
+    config = _dataset_config(tiny_dataset, encoder_path=str(encoder_dir), design="paper")
     pre, post = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
     policy = ViPPolicy(config)
     oracle = pre.steps[2].library.embeddings[:2].mean(0).numpy()  # (D,) numpy, as a script would pass it

@@ -13,6 +13,10 @@ D, S, A, H = 8, 4, 3, 24
 
 
 def make_config(use_images=True, chunk_size=1, n_action_steps=1, **kwargs) -> ViPConfig:
+    """A small config of the network; the paper's design without the clock unless a test asks for them (the
+    shipped defaults, key/value with the clock, need a dataset's values and fps: tested where they are built)."""
+    kwargs.setdefault("design", "paper")
+    kwargs.setdefault("time_input", False)
     inputs = {
         "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(S,)),
         OBS_VIDEO_EMBEDDING: PolicyFeature(type=FeatureType.STATE, shape=(D,)),

@@ -25,6 +25,7 @@ PAPER_TABLE_II = {
     "vip_cosine": ([36.9, 66.4, 39.3, 36.4], 44.8),
     "vip_dvd": ([50.8, 67.3, 72.6, 53.4], 61.0),
     "vip": ([79.9, 77.9, 70.6, 56.9], 71.3),
+    "vip_paper_design": ([79.9, 77.9, 70.6, 56.9], 71.3),  # the paper's ViP is this design
 }
 # The paper's Table I (TableTop using robot demonstrations): ViP (DVD similarity) and DVD's own planner.
 PAPER_TABLE_I = {
@@ -43,12 +44,16 @@ LABELS = {
     "vip_cosine": "ViP (Cosine distance in repr. space)",
     "vip_dvd": "ViP (DVD similarity)",
     "vip": "ViP (Ours)",
+    "vip_paper_design": "ViP (Ours), the paper's design (policy on e^r)",
+    "vip_paper_design_random": "ViP (Random), the paper's design",
+    "vip_paper_design_oracle": "ViP (Oracle, k), the paper's design",
     "act_play": "LeRobot ACT, play data (no task: lower reference)",
     "diffusion_play": "LeRobot Diffusion, play data (no task: lower reference)",
     "act_expert": "LeRobot ACT, per-task labelled expert demos (upper reference, not zero-shot)",
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
 }
-PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip")
+PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip")
+PAPER_DESIGN_CONTROLS = ("vip_paper_design_random", "vip_paper_design_oracle")
 REFERENCES = ("act_play", "diffusion_play", "act_expert", "diffusion_expert")  # LeRobot's policies, no prompt
 
 
@@ -108,7 +113,7 @@ def build_report(results: dict, out: Path) -> str:
         f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed); training seeds "
         f"{size['seeds']}; play library {size['play_episodes']} random-play episodes per variant; ViP "
         f"{size['train_steps']} steps, batch {size['batch_size']}, recipe "
-        f"{' '.join(size.get('vip_args') or []) or 'the paper design (defaults)'}. Every row of a (variant, task) runs on the same "
+        f"{' '.join(size.get('vip_args') or []) or 'the defaults (key/value design: the policy on the trajectories of the retrieved episodes, their mean, the clock)'}. Every row of a (variant, task) runs on the same "
         "evaluation seeds. Zero-shot: the encoders saw human videos only and ViP never saw a task label.",
     ]
     lines += [f"Note: {n}." for n in size.get("notes", [])]
@@ -120,7 +125,14 @@ def build_report(results: dict, out: Path) -> str:
                   "the last columns.", "",
                   "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg | paper avg | paper per env |",
                   "|---|" + "---|" * (len(variants) + 3)]  # fmt: skip
-        for row in ("random_play", "vip_random", "vip_oracle", *PROMPTED, *REFERENCES):
+        for row in (
+            "random_play",
+            "vip_random",
+            "vip_oracle",
+            *PAPER_DESIGN_CONTROLS,
+            *PROMPTED,
+            *REFERENCES,
+        ):
             if row not in rows_run:
                 continue
             where = {"tier": tier} if row in PROMPTED else {}
@@ -187,12 +199,16 @@ def build_report(results: dict, out: Path) -> str:
 
     # --- per task, with the controls beside ------------------------------------------------------
     def per_task_tables(task_list: list[str], title: str) -> None:
-        controls = [r for r in ("random_play", "vip_random", "vip_oracle") if r in rows_run]
+        controls = [
+            r for r in ("random_play", "vip_random", "vip_oracle", *PAPER_DESIGN_CONTROLS) if r in rows_run
+        ]
         prompted = [(r, t) for r in PROMPTED if r in rows_run for t in size["tiers"]]
         refs = [r for r in ("act_play", "diffusion_play", "act_expert", "diffusion_expert") if r in rows_run]
         short = {"random_play": "random play", "vip_random": "ViP (Random)", "vip_oracle": "ViP (Oracle, k)",
                  "human_video_as_input": "human video as input", "vip_cosine": "cosine", "vip_dvd": "DVD",
-                 "vip": "ours", "act_play": "ACT play", "diffusion_play": "Diffusion play",
+                 "vip": "ours", "vip_paper_design": "ours, paper design",
+                 "vip_paper_design_random": "Random, paper design", "vip_paper_design_oracle": "Oracle, paper design",
+                 "act_play": "ACT play", "diffusion_play": "Diffusion play",
                  "act_expert": "ACT expert", "diffusion_expert": "Diffusion expert"}  # fmt: skip
         header = ([short[c] for c in controls] + [f"{short[r]}, {t}" for r, t in prompted]
                   + ["precision ours (" + " / ".join(size["tiers"]) + "), base rate"])  # fmt: skip
@@ -295,7 +311,7 @@ def build_report(results: dict, out: Path) -> str:
             prompt = np.median([c["prompt_seconds"] for c in rc]) if "prompt_seconds" in rc[0] else None
             lines.append(f"| {LABELS[row]} | {'—' if prompt is None else f'{prompt:.2f}'} | "
                          f"{np.median([c['episode_seconds'] for c in rc]):.2f} |")  # fmt: skip
-    missing = [r for r in LABELS if r not in rows_run]
+    missing = [r for r in LABELS if r not in rows_run and r not in PAPER_DESIGN_CONTROLS]
     if missing:
         lines += ["", "Rows not run at this size: " + ", ".join(LABELS[r] for r in missing) + "."]
     if not table_i:

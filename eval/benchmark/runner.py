@@ -12,7 +12,11 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 | vip_cosine           | ViP (cosine in representation space): encoder, library and policy on the human     |
 |                      | action classifier's backbone features (``backbone_cosine``), no SupCon             |
 | vip_dvd              | ViP (DVD similarity): the DVD-style pair discriminator ranks the library           |
-| vip                  | ViP (ours): SupCon f_theta, cosine k-NN over the library                           |
+| vip                  | ViP (ours): SupCon f_theta, cosine k-NN over the library, the policy of the default  |
+|                      | design (key/value: conditioned on the retrieved episodes' own robot trajectories)   |
+| vip_paper_design     | the same with the paper's design (the policy conditioned on e^r itself): its own     |
+|                      | training, with its own ViP (Oracle) and ViP (Random) controls (cells                |
+|                      | vip_paper_design_oracle / _random); human_video_as_input runs on it                 |
 | k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts (cells vip_k<k>)     |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
 |                      | the task (the lower reference)                                                     |
@@ -45,11 +49,11 @@ from eval.rollouts import SavedPolicy
 
 EVAL_SEED = 1_000_000
 # rows measured on the ViP checkpoint trained on the play data, and every row that needs that play data
-ON_VIP_CHECKPOINT = (
-    "vip", "vip_dvd", "human_video_as_input", "vip_random", "vip_oracle", "k_ablation", *TABLE_I_ROWS,
-)  # fmt: skip
+ON_VIP_CHECKPOINT = ("vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", *TABLE_I_ROWS)
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
-ON_PLAY_DATA = (*ON_VIP_CHECKPOINT, "act_play", "diffusion_play")
+# rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
+ON_PAPER_DESIGN_CHECKPOINT = ("vip_paper_design", "human_video_as_input")
+ON_PLAY_DATA = (*ON_VIP_CHECKPOINT, *ON_PAPER_DESIGN_CHECKPOINT, "act_play", "diffusion_play")
 ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkpoint's preprocessor
     "vip": {},
     "vip_cosine": {},
@@ -114,7 +118,7 @@ class Benchmark:
             policy = SavedPolicy(checkpoint)
             outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
             self.separability_cell("vip", policy, outcomes, variant, seed)
-            for row in ("vip", "vip_dvd", "human_video_as_input"):
+            for row in ("vip", "vip_dvd"):
                 if self.wants(row):
                     self.prompted_cells(row, policy, outcomes, variant, seed, prompts, ROW_SETTINGS[row])
             for row, setting in TABLE_I_ROWS.items():  # the paper's Table I: not zero-shot, its own table
@@ -131,6 +135,8 @@ class Benchmark:
                 if self.wants(row):
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
             policy.close()
+        if any(self.wants(r) for r in ON_PAPER_DESIGN_CHECKPOINT):
+            self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_cosine"):
             play_cosine = stages.lerobot_dataset(
                 folder / "play_cosine", logs / "play_cosine.log", variant, size.play_episodes, size.image_size,
@@ -178,6 +184,36 @@ class Benchmark:
         args = list(size.encoder_args)
         steps = int(args[args.index("--dvd-steps") + 1]) if "--dvd-steps" in args else 1500
         return stages.dvd_with_robot_demos(self.out, human, seed, encoders, setting, demos, steps)
+
+    def paper_design_cells(
+        self, folder: Path, logs: Path, play: Path, variant: int, seed: int, encoders: Path, prompts: dict
+    ) -> None:
+        """ViP with the paper's design (the policy conditioned on e^r) beside the default: one training with
+        the same recipe but ``--policy.design=paper``, its prompted row with its own Oracle and Random controls,
+        and the "human video as input" baseline (the prompt's own e^h handed to that policy)."""
+        recipe = [a for a in self.size.vip_args if not a.startswith("--policy.design=")]
+        paper_in_recipe = "--policy.design=paper" in self.size.vip_args
+        name = "vip" if paper_in_recipe else "vip_paper_design"  # the main training already is the paper's
+        dvd = (
+            ["--policy.dvd_path=" + str(encoders)]
+            if paper_in_recipe and any(map(self.wants, NEEDS_DVD_FEATURES))
+            else []
+        )
+        checkpoint = self.train(folder, logs, name, play, seed, ["--policy.type=vip",
+                                f"--policy.encoder_path={encoders / 'vip'}", *dvd, *recipe, "--policy.design=paper"])  # fmt: skip
+        policy = SavedPolicy(checkpoint)
+        outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
+        if self.wants("human_video_as_input"):
+            self.prompted_cells("human_video_as_input", policy, outcomes, variant, seed, prompts,
+                                ROW_SETTINGS["human_video_as_input"])  # fmt: skip
+        if self.wants("vip_paper_design") and not paper_in_recipe:  # else it is the vip row itself
+            self.prompted_cells("vip_paper_design", policy, outcomes, variant, seed, prompts, {})
+            for row, condition in (
+                ("vip_paper_design_random", "random"),
+                ("vip_paper_design_oracle", "oracle_k"),
+            ):
+                self.control_cells(row, condition, policy, outcomes, variant, seed)
+        policy.close()
 
     # --- training -----------------------------------------------------------------------------------
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:

@@ -111,6 +111,7 @@ ALL_ROWS: tuple[str, ...] = (
     "vip_cosine",
     "vip_dvd",
     "vip",
+    "vip_paper_design",
     "k_ablation",
     "act_play",
     "diffusion_play",
