@@ -3,7 +3,7 @@
 On a LeRobotDataset without embeddings (e.g. ``build_play_dataset`` without ``--encoder``), in one run:
 the one-piece path (``embed_dataset``), then S shards on 1 worker and on W workers (``--num-shards S
 --workers W``), each into a fresh folder under ``--out``. Reports the embedding phase and the merge
-(``add_features``, one process) separately, the speed-up of W workers over 1, and checks that every sharded
+(one process: the column appended to the parquet files, ``dataset_builders/append_episode_feature.py``) separately, the speed-up of W workers over 1, and checks that every sharded
 result equals the one-piece one.
 
     python -m eval.bench_embed_shards --dataset outputs/bench_embed/play300 --encoder ENC --json out.json
@@ -93,8 +93,24 @@ def main(argv: list[str] | None = None) -> None:
                 "equals_one_piece": equal,
             }
         )
+    # the same merge through LeRobot's add_features (every frame rebuilt, images re-encoded), for the ratio
+    from lerobot.datasets.dataset_tools import add_features
+
+    per_frame = reference.astype(np.float32)  # (frames, D) in the dataset's row order
+    info = {"dtype": "float32", "shape": [per_frame.shape[1]], "names": None}
+    start = time.perf_counter()
+    add_features(
+        dataset,
+        {OBS_VIDEO_EMBEDDING: (per_frame, info)},
+        output_dir=args.out / "add_features",
+        repo_id=args.repo_id,
+    )
+    add_features_s = time.perf_counter() - start
     one, many = rows[1], rows[2]
     summary = {
+        "merge_s": many["merge_s"],
+        "merge_add_features_s": add_features_s,
+        "merge_speedup_vs_add_features": add_features_s / many["merge_s"],
         "episodes": dataset.meta.total_episodes,
         "frames": dataset.meta.total_frames,
         "embed_speedup": one["embed_s"] / many["embed_s"],
@@ -111,7 +127,9 @@ def main(argv: list[str] | None = None) -> None:
         )
     print(
         f"{summary['episodes']} episodes: {args.workers} workers embed {summary['embed_speedup']:.2f}x faster than 1; "
-        f"end to end (with the one-process merge) {summary['end_to_end_speedup']:.2f}x"
+        f"end to end (with the one-process merge) {summary['end_to_end_speedup']:.2f}x; the merge "
+        f"{summary['merge_s']:.1f} s against {add_features_s:.1f} s through LeRobot's add_features "
+        f"({summary['merge_speedup_vs_add_features']:.1f}x)"
     )
     if args.json:
         write_result(
