@@ -120,35 +120,28 @@ def prompt_set(
     return index
 
 
-def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[str, ...]) -> Path:
-    """train_encoder on the human train split only (the paper's setting): ``s<seed>/encoders``."""
-    path = out / f"s{seed}" / "encoders"
+def module_stage(path: Path, module: str, args: list[str], log: Path) -> Path:
+    """``python -m module --output-dir path ...``, reused once its ``metrics.json`` exists (a killed run's
+    partial folder is set aside first)."""
     if (path / "metrics.json").exists():
         print(f"reusing {path}")
         return path
     if path.exists():
         set_aside(path)
-    run(
-        [
-            sys.executable,
-            "-m",
-            "lerobot_vip.encoders.train_encoder",
-            "--dataset",
-            str(human),
-            "--output-dir",
-            str(path),
-            "--epochs",
-            str(epochs),
-            "--seed",
-            str(seed),
-            "--threads",
-            "2",
-            "--no-progress",
-            *extra_args,
-        ],  # fmt: skip
+    run([sys.executable, "-m", module, "--output-dir", str(path), *args], log)
+    return path
+
+
+def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[str, ...]) -> Path:
+    """train_encoder on the human train split only (the paper's setting): ``s<seed>/encoders``."""
+    args = ["--dataset", str(human), "--epochs", str(epochs), "--seed", str(seed), "--threads", "2", "--no-progress",
+            *extra_args]  # fmt: skip
+    return module_stage(
+        out / f"s{seed}" / "encoders",
+        "lerobot_vip.encoders.train_encoder",
+        args,
         out / "logs" / f"encoder_s{seed}.log",
     )
-    return path
 
 
 def dvd_with_robot_demos(
@@ -156,38 +149,13 @@ def dvd_with_robot_demos(
 ) -> Path:
     """The paper's Table I similarity (not zero-shot): DVD trained on the human train split plus labelled
     robot demos, ``s<seed>/dvd_<setting>`` (a ``--policy.dvd_path``); reused when complete."""
-    path = out / f"s{seed}" / f"dvd_{setting}"
-    if (path / "metrics.json").exists():
-        print(f"reusing {path}")
-        return path
-    if path.exists():
-        set_aside(path)
-    run(
-        [
-            sys.executable,
-            "-m",
-            "lerobot_vip.encoders.train_dvd_robot_demos",
-            "--encoders",
-            str(encoders),
-            "--human-videos",
-            str(human),
-            "--output-dir",
-            str(path),
-            "--setting",
-            setting,
-            "--steps",
-            str(steps),
-            "--seed",
-            str(seed),
-            "--threads",
-            "2",
-            "--no-progress",
-            "--robot-demos",
-            *(f"{root}:{task}" for root, task in demos),
-        ],  # fmt: skip
+    args = ["--encoders", str(encoders), "--human-videos", str(human), "--setting", setting, "--steps", str(steps),
+            "--seed", str(seed), "--threads", "2", "--no-progress",
+            "--robot-demos", *(f"{root}:{task}" for root, task in demos)]  # fmt: skip
+    return module_stage(
+        out / f"s{seed}" / f"dvd_{setting}", "lerobot_vip.encoders.train_dvd_robot_demos", args,
         out / "logs" / f"dvd_{setting}_s{seed}.log",
-    )
-    return path
+    )  # fmt: skip
 
 
 def lerobot_dataset(
