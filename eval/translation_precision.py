@@ -102,6 +102,33 @@ class CentredCosineSimilarity(CosineSimilarity):
         return unit(prompts - self.human_mean) @ unit(library - library.mean(0)).T  # (P, N)
 
 
+def whitening(z: np.ndarray, shrinkage: float) -> tuple[np.ndarray, np.ndarray]:
+    """(mean (D,), W (D, D)) with W = (C + shrinkage * tr(C)/D * I)^-1/2 for the embeddings z (N, D)."""
+    mean = z.mean(0)
+    cov = np.cov(z - mean, rowvar=False)
+    cov = cov + shrinkage * np.trace(cov) / len(cov) * np.eye(len(cov))
+    vals, vecs = np.linalg.eigh(cov)
+    return mean, (vecs / np.sqrt(np.maximum(vals, 1e-12))) @ vecs.T
+
+
+class WhitenedCosineSimilarity(CosineSimilarity):
+    """Cosine after whitening each domain by its own statistics: prompts by the human training clips', the
+    library by its own (``vip_libwhitened``; a named variant: unlabelled robot statistics)."""
+
+    def __init__(self, encoder, name: str, human_embeddings: np.ndarray, shrinkage: float):
+        super().__init__(encoder, f"{name}_libwhitened")
+        self.human = whitening(np.asarray(human_embeddings, dtype=np.float64), shrinkage)
+        self.shrinkage = shrinkage
+
+    def scores(self, prompts: np.ndarray, library: np.ndarray) -> np.ndarray:
+        def unit(x: np.ndarray) -> np.ndarray:
+            return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+
+        hm, hw = self.human
+        lm, lw = whitening(np.asarray(library, dtype=np.float64), self.shrinkage)
+        return unit((prompts - hm) @ hw) @ unit((library - lm) @ lw).T  # (P, N)
+
+
 class WindowMaxSimilarity:
     """Temporal focus (the bridge issue, item 5): a prompt scored against every window of a library episode,
     keeping the best window, in place of one embedding of the whole episode.

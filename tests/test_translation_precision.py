@@ -116,3 +116,25 @@ def test_window_max_similarity_finds_the_episode_whose_window_shows_the_prompt()
     assert whole.scores(whole.embed([clip]), whole.embed(library))[0][1] < 0.999
     with pytest.raises(ValueError, match="--library-frames 60"):
         windowed.embed_library([clip[:10]])
+
+
+def test_whitened_cosine_whitens_each_domain_by_its_own_statistics():
+    """vip_libwhitened: after whitening, a library's embeddings have zero mean and (shrunk) identity
+    covariance, so a library squeezed into one narrow cone is spread out before the cosine."""
+    from eval.translation_precision import WhitenedCosineSimilarity, whitening
+
+    rng = np.random.default_rng(0)
+    narrow = np.array([5.0, 0, 0, 0]) + rng.normal(size=(400, 4)) * np.array([0.1, 0.05, 0.02, 0.01])
+    mean, w = whitening(narrow, shrinkage=0.0)
+    white = (narrow - mean) @ w
+    np.testing.assert_allclose(np.cov(white, rowvar=False), np.eye(4), atol=1e-8)
+    enc = PixelStatsEncoder(PixelStatsEncoderConfig())
+    sim = WhitenedCosineSimilarity(enc, "pixel_stats", human_embeddings=rng.normal(size=(50, 4)), shrinkage=0.1)
+    assert sim.name == "pixel_stats_libwhitened"
+    scores = sim.scores(rng.normal(size=(3, 4)), narrow)
+    assert scores.shape == (3, 400) and np.all(np.abs(scores) <= 1 + 1e-9)
+    def unit(x):
+        return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+    plain = CosineSimilarity(enc, "c").scores(unit(rng.normal(size=(3, 4))), unit(narrow))
+    assert np.ptp(plain, axis=1).max() < 0.1 < np.ptp(scores, axis=1).min()  # the cone spread out

@@ -78,10 +78,14 @@ def run(seed: int, variant: int, windows: list[tuple[int, int]], episodes: int) 
     return path
 
 
-def merge(argv: list[str] | None) -> dict:
-    """Every run -> cells (mean and spread over seeds) in translation_precision.json's layout."""
+def merge(
+    argv: list[str] | None, runs: Path = RUNS, results: Path = RESULTS, setting_of=lambda sim: "paper",
+    description: str | None = None, module: str = "eval.bridge.temporal_focus",
+) -> dict:  # fmt: skip
+    """Every run file ``runs/e5_s<seed>_v<variant>.json`` -> cells (mean and spread over seeds) in
+    translation_precision.json's layout, written to ``results``."""
     groups: dict[tuple, list] = {}
-    for p in sorted(RUNS.glob("e5_s*_v*.json")):
+    for p in sorted(runs.glob("e5_s*_v*.json")):
         r = json.loads(p.read_text())
         for sim, libs in r["results"].items():
             for tier, tasks in libs[f"env{r['variant']}"].items():
@@ -93,7 +97,7 @@ def merge(argv: list[str] | None) -> dict:
         base = items[0][1]["base_rate"]
         cells.append(
             {
-                "variant": v, "task": task, "tier": tier, "setting": "paper", "similarity": sim,
+                "variant": v, "task": task, "tier": tier, "setting": setting_of(sim), "similarity": sim,
                 "precision": float(np.mean(prec)), "precision_seed_std": float(np.std(prec)),
                 "precision_per_seed": prec, "lift": float(np.mean(prec)) / base if base else float("nan"),
                 "base_rate": base, "k": items[0][1]["k"], "library_size": items[0][1]["library_size"],
@@ -101,14 +105,15 @@ def merge(argv: list[str] | None) -> dict:
             }
         )  # fmt: skip
     out = {
-        "description": "Temporal focus (issue 10, item 5): translation precision at k = 1% with the library "
+        "description": description
+        or "Temporal focus (issue 10, item 5): translation precision at k = 1% with the library "
         "embedded per window (vip_window<L>s<S>: the best of windows of L steps every S steps) against the "
         "whole episode (vip), paper setting (e5 encoders, wild human clips only), same prompts and libraries "
         "as docs/results/translation_precision.json; mean over encoder training seeds.",
         "cells": cells,
-        **provenance("eval.bridge.temporal_focus", argv),
+        **provenance(module, argv),
     }
-    RESULTS.write_text(json.dumps(out, indent=1))
+    results.write_text(json.dumps(out, indent=1))
     return out
 
 
