@@ -194,13 +194,8 @@ class Benchmark:
         recipe = [a for a in self.size.vip_args if not a.startswith("--policy.design=")]
         paper_in_recipe = "--policy.design=paper" in self.size.vip_args
         name = "vip" if paper_in_recipe else "vip_paper_design"  # the main training already is the paper's
-        dvd = (
-            ["--policy.dvd_path=" + str(encoders)]
-            if paper_in_recipe and any(map(self.wants, NEEDS_DVD_FEATURES))
-            else []
-        )
         checkpoint = self.train(folder, logs, name, play, seed, ["--policy.type=vip",
-                                f"--policy.encoder_path={encoders / 'vip'}", *dvd, *recipe, "--policy.design=paper"])  # fmt: skip
+                                f"--policy.encoder_path={encoders / 'vip'}", *recipe, "--policy.design=paper"])  # fmt: skip
         policy = SavedPolicy(checkpoint)
         outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
         if self.wants("human_video_as_input"):
