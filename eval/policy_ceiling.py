@@ -216,7 +216,12 @@ def evaluate_checkpoint(
                 # per episode: the m positives whose first frame is nearest this episode's own first frame
                 m = int(condition.removeprefix(SCENE_PREFIX))
                 positives = np.flatnonzero(successes[task])
-                condition_rows("oracle_k", task, successes[task], m, 1, rng, library_name=str(dataset))
+                if not 1 <= m <= len(positives):
+                    raise ConditionError(
+                        f"Condition '{condition}' for task '{task}' needs {m} positive episodes of library "
+                        f"'{dataset}', which has {len(positives)} out of {len(successes[task])}. Use a larger "
+                        "play library or a smaller m."
+                    )
                 if first_frames is None:
                     first_frames = library_first_frames(dataset, library.episode_index, "observation.image")
                 for i in range(episodes):

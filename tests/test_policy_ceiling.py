@@ -214,3 +214,9 @@ def test_scene_nearest_picks_the_episodes_that_started_from_this_scene(tabletop_
         assert scene_nearest_rows(start, frames, rows, 3)[0] == seed
         candidates = rows[rows != seed]
         assert seed not in scene_nearest_rows(start, frames[candidates], candidates, 3)
+
+
+def test_a_scene_condition_with_too_few_positives_names_task_library_and_counts(tabletop_checkpoint):
+    checkpoint, play = tabletop_checkpoint
+    with pytest.raises(ConditionError, match="'oracle_scene_9' for task 'close_drawer' needs 9 positive"):
+        evaluate_checkpoint(checkpoint, play, 1, ("close_drawer",), ["oracle_scene_9"], episodes=1, draws=1)
