@@ -61,4 +61,14 @@ def test_the_output_is_a_dvd_path_that_says_it_is_not_zero_shot(tmp_path, human_
         main(argv)
     with pytest.raises(SystemExit):
         main([*argv[:5], f"{demos}:fold_laundry", "--output-dir", str(tmp_path / "x")])
+    with pytest.raises(FileNotFoundError, match="not a LeRobotDataset folder"):
+        main(
+            [
+                *argv[:5],
+                f"{tmp_path / 'missing'}:close_drawer",
+                "--output-dir",
+                str(tmp_path / "y"),
+                "--no-progress",
+            ]
+        )
     assert np.isfinite(metrics["dvd_final_pair_accuracy"])

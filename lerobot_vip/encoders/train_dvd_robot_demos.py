@@ -64,6 +64,11 @@ def robot_demo_clips(
 
     items, sources = [], []
     for root, task in demos:
+        if not (Path(root) / "meta" / "info.json").is_file():
+            raise FileNotFoundError(
+                f"--robot-demos '{root}:{task}': '{root}' is not a LeRobotDataset folder (no meta/info.json); build "
+                f"one with `python -m dataset_builders.build_play_dataset --behaviour expert:{task} --out {root}`."
+            )
         dataset = LeRobotDataset(f"local/{root.name}", root=root)
         camera = camera_key or dataset.meta.camera_keys[0]
         name = canonical_class_name(ROBOT_TASK_CLASSES[task])
@@ -99,6 +104,8 @@ def train_dvd_with_robot_demos(
     encoders: Path, human_videos: str, demos: list[tuple[Path, str]], output_dir: Path, setting: str,
     steps: int = 1500, num_views: int = 4, seed: int = 0, progress: bool = True,
 ) -> dict[str, Any]:  # fmt: skip
+    """Train the Table I discriminator on ``human_videos``' train split plus ``demos`` over the frozen f^b of
+    ``encoders/backbone_cosine`` and write ``output_dir`` (see the module docstring); returns its metrics."""
     from lerobot_vip.encoders.base import load_video_encoder
 
     output_dir = Path(output_dir)
