@@ -129,10 +129,13 @@ def test_whitened_cosine_whitens_each_domain_by_its_own_statistics():
     white = (narrow - mean) @ w
     np.testing.assert_allclose(np.cov(white, rowvar=False), np.eye(4), atol=1e-8)
     enc = PixelStatsEncoder(PixelStatsEncoderConfig())
-    sim = WhitenedCosineSimilarity(enc, "pixel_stats", human_embeddings=rng.normal(size=(50, 4)), shrinkage=0.1)
+    sim = WhitenedCosineSimilarity(
+        enc, "pixel_stats", human_embeddings=rng.normal(size=(50, 4)), shrinkage=0.1
+    )
     assert sim.name == "pixel_stats_libwhitened"
     scores = sim.scores(rng.normal(size=(3, 4)), narrow)
     assert scores.shape == (3, 400) and np.all(np.abs(scores) <= 1 + 1e-9)
+
     def unit(x):
         return x / np.linalg.norm(x, axis=1, keepdims=True)
 
