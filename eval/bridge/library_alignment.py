@@ -33,17 +33,15 @@ import torch
 torch.set_num_threads(1)
 
 from eval.bridge.camera_before_after import CACHE, LIBRARY_FILE, load_items
-from eval.bridge.temporal_focus import encoder_dir, print_table
+from eval.bridge.temporal_focus import encoder_dir, paper_setting_prompts, print_table
 from eval.bridge.temporal_focus import merge as merge_runs
 from eval.translation_precision import (
     CentredCosineSimilarity,
-    PromptVideos,
     WhitenedCosineSimilarity,
     evaluate,
     load_play_library,
     load_similarities,
 )
-from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 
 RUNS = Path("outputs/exp/alignment")
 RESULTS = Path("docs/results/translation_precision_alignment.json")
@@ -64,10 +62,7 @@ def run(seed: int, variant: int, shrinkage: float) -> Path:
         CentredCosineSimilarity(base.encoder, "vip", human.mean(0)),
         WhitenedCosineSimilarity(base.encoder, "vip", human, shrinkage),
     ]
-    wild_items = load_items(f"{CACHE}/prompts_wild_n10_s500000.npz")
-    wild = PromptVideos([i["frames"] for i in wild_items], [i["task"] for i in wild_items], "wild")
-    ws_items = load_items(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}.npz")
-    ws = PromptVideos([i["frames"] for i in ws_items], [i["task"] for i in ws_items], "workspace")
+    wild, ws = paper_setting_prompts(variant)
     library = load_play_library(LIBRARY_FILE["new"].format(v=variant), name=f"env{variant}", seed=0)
     result = evaluate(sims, [library], [wild, ws], progress=False)
     RUNS.mkdir(parents=True, exist_ok=True)

@@ -33,15 +33,14 @@ import torch
 torch.set_num_threads(1)
 
 from eval.bridge.camera_before_after import CACHE, LIBRARY_FILE, load_items
-from eval.bridge.temporal_focus import encoder_dir, print_table
+from eval.bridge.temporal_focus import encoder_dir, paper_setting_prompts, print_table
 from eval.bridge.temporal_focus import merge as merge_runs
-from eval.translation_precision import CosineSimilarity, PromptVideos, evaluate, load_play_library
+from eval.translation_precision import CosineSimilarity, evaluate, load_play_library
 from lerobot_vip.encoders.augment import VideoAugmentation
 from lerobot_vip.encoders.base import load_video_encoder
 from lerobot_vip.encoders.human_clips import HumanClips, preprocess_items
 from lerobot_vip.encoders.projection import ProjectionHead
 from lerobot_vip.encoders.training import _two_views, extract_view_features
-from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 from lerobot_vip.similarity.supcon import supcon_loss
 
 RUNS = Path("outputs/exp/play_alignment")
@@ -116,10 +115,7 @@ def run(seed: int, variant: int, weight: float) -> Path:
         losses[name] = train_head(enc.projection, human, human_clips.labels, robot, w, seed)
         encoders[name] = enc
     sims = [CosineSimilarity(encoder, "vip")] + [CosineSimilarity(e, n) for n, e in encoders.items()]
-    wild_items = load_items(f"{CACHE}/prompts_wild_n10_s500000.npz")
-    wild = PromptVideos([i["frames"] for i in wild_items], [i["task"] for i in wild_items], "wild")
-    ws_items = load_items(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}.npz")
-    ws = PromptVideos([i["frames"] for i in ws_items], [i["task"] for i in ws_items], "workspace")
+    wild, ws = paper_setting_prompts(variant)
     result = evaluate(sims, [library], [wild, ws], progress=False)
     RUNS.mkdir(parents=True, exist_ok=True)
     record = {"seed": seed, "variant": variant, "weight": weight, "losses": losses, "results": result,

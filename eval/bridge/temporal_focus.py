@@ -55,6 +55,20 @@ def encoder_dir(seed: int) -> Path:
     return path
 
 
+def paper_setting_prompts(variant: int) -> tuple[PromptVideos, PromptVideos]:
+    """The prompts of docs/results/translation_precision.json: 10 held-out wild prompts per task (seeds 500000+)
+    and 10 workspace prompts per task filmed in ``variant``'s scene (seeds 700000+)."""
+
+    def prompts(path: str, tier: str) -> PromptVideos:
+        items = load_items(path)
+        return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], tier)
+
+    return (
+        prompts(f"{CACHE}/prompts_wild_n10_s500000.npz", "wild"),
+        prompts(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}.npz", "workspace"),
+    )
+
+
 def run(seed: int, variant: int, windows: list[tuple[int, int]], episodes: int) -> Path:
     path = RUNS / f"e5_s{seed}_v{variant}.json"
     if path.is_file():
@@ -64,10 +78,7 @@ def run(seed: int, variant: int, windows: list[tuple[int, int]], episodes: int) 
     base = load_similarities(encoder_dir(seed), ["vip"])[0]
     assert isinstance(base, CosineSimilarity)
     sims = [base] + [WindowMaxSimilarity(base, n, s) for n, s in windows]
-    wild_items = load_items(f"{CACHE}/prompts_wild_n10_s500000.npz")
-    wild = PromptVideos([i["frames"] for i in wild_items], [i["task"] for i in wild_items], "wild")
-    ws_items = load_items(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}.npz")
-    ws = PromptVideos([i["frames"] for i in ws_items], [i["task"] for i in ws_items], "workspace")
+    wild, ws = paper_setting_prompts(variant)
     library = build_play_library(variant, episodes, 0, (96, 96), num_frames=60)
     library.name = f"env{variant}"
     result = evaluate(sims, [library], [wild, ws])
