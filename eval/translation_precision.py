@@ -129,6 +129,17 @@ class WhitenedCosineSimilarity(CosineSimilarity):
         return unit((prompts - hm) @ hw) @ unit((library - lm) @ lw).T  # (P, N)
 
 
+def parse_window(spec: str) -> tuple[int, int]:
+    """'LENGTH:STRIDE' (steps) -> (length, stride), both >= 1; anything else is refused by name."""
+    try:
+        length, stride = (int(x) for x in spec.split(":"))
+    except ValueError:
+        raise ValueError(f"--windows '{spec}': give LENGTH:STRIDE in steps, e.g. 20:10.") from None
+    if length < 1 or stride < 1:
+        raise ValueError(f"--windows '{spec}': LENGTH and STRIDE must be >= 1.")
+    return length, stride
+
+
 class WindowMaxSimilarity:
     """Temporal focus (the bridge issue, item 5): a prompt scored against every window of a library episode,
     keeping the best window, in place of one embedding of the whole episode.
@@ -462,7 +473,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )  # fmt: skip
     args = parser.parse_args(argv)
     sims = load_similarities(args.encoders, args.similarities, args.human_videos)
-    windows = [tuple(int(x) for x in w.split(":")) for w in args.windows]
+    try:
+        windows = [parse_window(w) for w in args.windows]
+    except ValueError as err:
+        parser.error(str(err))
     sims += [
         WindowMaxSimilarity(s, n, st) for s in sims if isinstance(s, CosineSimilarity) for n, st in windows
     ]

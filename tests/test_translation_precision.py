@@ -141,3 +141,12 @@ def test_whitened_cosine_whitens_each_domain_by_its_own_statistics():
 
     plain = CosineSimilarity(enc, "c").scores(unit(rng.normal(size=(3, 4))), unit(narrow))
     assert np.ptp(plain, axis=1).max() < 0.1 < np.ptp(scores, axis=1).min()  # the cone spread out
+
+
+def test_a_window_spec_other_than_length_stride_is_refused_by_name():
+    from eval.translation_precision import parse_window
+
+    assert parse_window("20:10") == (20, 10)
+    for bad in ("20-10", "20:0", "a:b"):
+        with pytest.raises(ValueError, match="--windows"):
+            parse_window(bad)

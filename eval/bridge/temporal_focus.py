@@ -38,6 +38,7 @@ from eval.translation_precision import (
     build_play_library,
     evaluate,
     load_similarities,
+    parse_window,
 )
 from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 
@@ -152,7 +153,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--merge", action="store_true", help="only merge the runs into " + str(RESULTS))
     args = parser.parse_args(argv)
     if not args.merge:
-        windows = [tuple(int(x) for x in w.split(":")) for w in args.windows]
+        try:
+            windows = [parse_window(w) for w in args.windows]
+        except ValueError as err:
+            parser.error(str(err))
         for variant in args.variants:  # the library is the slow part: every seed on one library first
             for seed in args.seeds:
                 run(seed, variant, windows, args.episodes)
