@@ -392,8 +392,12 @@ def build_play_library(
     num_frames: int = 16,
     cache_dir: str | Path | None = "outputs/libraries",
     progress: bool = True,
+    agent_agnostic: bool = False,
 ) -> RobotLibrary:
     """Random keypoint play episodes (``behaviours.RandomKeypointPlay``) in TableTop env ``variant``.
+
+    With ``agent_agnostic`` the frames are rendered without the robot (``TableTopEnv.render_agent_agnostic``;
+    the same episodes, the same success flags, cached as a separate ``_aa`` file).
 
     Episode i runs from seed ``seed + i``, as ``behaviours.rollout`` does. Only the ``num_frames`` frames the
     encoder samples from the 60 per-step observations (the frames a LeRobotDataset of the episode holds) are
@@ -410,7 +414,11 @@ def build_play_library(
     h, w = image_size
     cache = (
         Path(cache_dir)
-        / f"play_env{variant}_n{num_episodes}_s{seed}_{h}x{w}_f{num_frames}_scene{SCENE_VERSION}.npz"
+        / (
+            f"play_env{variant}_n{num_episodes}_s{seed}_{h}x{w}_f{num_frames}_scene{SCENE_VERSION}"
+            + ("_aa" if agent_agnostic else "")
+            + ".npz"
+        )
         if cache_dir
         else None
     )
@@ -427,7 +435,8 @@ def build_play_library(
         frames, states = [], [obs["environment_state"]]
         for t in range(env.episode_length):
             if t in keep:
-                frames.append(env.render())  # the observation before action t
+                # the observation before action t
+                frames.append(env.render_agent_agnostic() if agent_agnostic else env.render())
             obs, *_ = env.step(np.asarray(behaviour(obs), dtype=np.float32))
             states.append(obs["environment_state"])
         videos[i] = np.stack(frames)

@@ -35,7 +35,8 @@ from dataset_builders.human_videos.scene import (
     sample_scenery,
     scene_xml,
 )
-from dataset_builders.human_videos.simulate import Rollout, simulate
+from dataset_builders.human_videos.simulate import Rollout, hand_geoms, simulate
+from lerobot_vip.agent_agnostic import hidden_bodies
 from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 
 DEFAULT_NUM_FRAMES = 16
@@ -62,6 +63,9 @@ class ClipRequest:
     num_frames: int = DEFAULT_NUM_FRAMES
     size: int = DEFAULT_SIZE
     robot_task: str | None = None
+    # render without the hand and forearm (the agent-agnostic variant, lerobot_vip.agent_agnostic); the clip
+    # simulates exactly as without, so the flag changes its pixels only
+    agent_agnostic: bool = False
 
 
 @dataclass
@@ -134,7 +138,9 @@ def generate_clip(
         if not outcome.ok:
             rejections[outcome.reason] += 1
             continue
-        frames = render_rollout(staged, roll, request.size, renderer or default_renderer(request.size))
+        frames = render_rollout(
+            staged, roll, request.size, renderer or default_renderer(request.size), request.agent_agnostic
+        )
         params = dict(staged.params, duration=round(float(roll.frame_times[-1]), 3))
         params["fps"] = round((request.num_frames - 1) / max(params["duration"], 1e-6), 3)
         return Clip(
@@ -167,18 +173,47 @@ def run_attempt(
     return staged, roll, outcome
 
 
-def render_rollout(staged: Staged, roll: Rollout, size: int, renderer: ClipRenderer) -> np.ndarray:
-    """(T, size, size, 3) uint8 frames of a rollout's recorded states."""
-    model, data = staged.model, staged.data
+def render_rollout(
+    staged: Staged, roll: Rollout, size: int, renderer: ClipRenderer, agent_agnostic: bool = False
+) -> np.ndarray:
+    """(T, size, size, 3) uint8 frames of a rollout's recorded states (without the hand if ``agent_agnostic``)."""
+    return render_states(
+        staged.model,
+        staged.data,
+        roll.qpos,
+        roll.mocap_pos,
+        roll.mocap_quat,
+        CAMERA,
+        size,
+        renderer,
+        agent_agnostic,
+    )
+
+
+def render_states(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    qpos: np.ndarray,
+    mocap_pos: np.ndarray,
+    mocap_quat: np.ndarray,
+    camera: str,
+    size: int,
+    renderer: ClipRenderer,
+    agent_agnostic: bool = False,
+) -> np.ndarray:
+    """(T, size, size, 3) uint8 frames of recorded states (T, ...) seen by ``camera``; with ``agent_agnostic``
+    the hand and forearm are left out of every frame."""
     renderer.bind(model)
-    frames = np.empty((len(roll.qpos), size, size, 3), dtype=np.uint8)
-    for k in range(len(roll.qpos)):
-        data.qpos[:] = roll.qpos[k]
-        data.mocap_pos[:] = roll.mocap_pos[k]
-        data.mocap_quat[:] = roll.mocap_quat[k]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_camlight(model, data)
-        frames[k] = renderer.render(data, CAMERA, size, size)
+    frames = np.empty((len(qpos), size, size, 3), dtype=np.uint8)
+    hand = np.unique(model.geom_bodyid[hand_geoms(model)]) if agent_agnostic else np.zeros(0, dtype=int)
+    with hidden_bodies(model, hand):
+        for k in range(len(qpos)):
+            data.qpos[:] = qpos[k]
+            data.mocap_pos[:] = mocap_pos[k]
+            data.mocap_quat[:] = mocap_quat[k]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_camlight(model, data)
+            frames[k] = renderer.render(data, camera, size, size)
     return frames
 
 

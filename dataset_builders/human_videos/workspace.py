@@ -45,7 +45,7 @@ import mujoco
 import numpy as np
 
 from dataset_builders.human_videos import styles
-from dataset_builders.human_videos.generate import Clip, default_renderer
+from dataset_builders.human_videos.generate import Clip, default_renderer, render_states
 from dataset_builders.human_videos.geometry import UP, min_jerk, rotate_about, unit
 from dataset_builders.human_videos.hand import HAND_BODY, sample_hand_look
 from dataset_builders.human_videos.hand import hand_xml as hand_mjcf
@@ -330,8 +330,10 @@ def generate_workspace_clip(
     size: int,
     renderer: ClipRenderer | None = None,
     max_attempts: int = MAX_ATTEMPTS,
+    agent_agnostic: bool = False,
 ) -> Clip:
-    """The first attempt of a workspace ``job`` that passes its robot task's success test, rendered.
+    """The first attempt of a workspace ``job`` that passes its robot task's success test, rendered (without
+    the hand and forearm if ``agent_agnostic``: the same simulation, other pixels).
 
     Attempt ``k`` draws everything from ``np.random.default_rng([job.seed, k])``, so the same job gives
     the same clip. Raises ``RuntimeError`` if no attempt of ``max_attempts`` passes.
@@ -353,7 +355,17 @@ def generate_workspace_clip(
         if not ok:
             rejections[reason] += 1
             continue
-        frames = render_states(ws, roll["qpos"], roll["mocap_pos"], roll["mocap_quat"], size, renderer)
+        frames = render_states(
+            ws.model,
+            ws.data,
+            roll["qpos"],
+            roll["mocap_pos"],
+            roll["mocap_quat"],
+            tt.CAMERA_NAME,
+            size,
+            renderer or default_renderer(size),
+            agent_agnostic,
+        )
         dense = roll["dense"]
         params = dict(plan_info["params"], duration=round(float(dense.frame_times[-1]), 3))
         params["fps"] = round((num_frames - 1) / max(params["duration"], 1e-6), 3)
@@ -418,26 +430,3 @@ def run_workspace_attempt(
         "size": size,
     }
     return ws, roll, {"style": style, "params": params}
-
-
-def render_states(
-    ws: WorkspaceScene,
-    qpos: np.ndarray,
-    mocap_pos: np.ndarray,
-    mocap_quat: np.ndarray,
-    size: int,
-    renderer: ClipRenderer | None = None,
-) -> np.ndarray:
-    """(T, size, size, 3) uint8 frames of recorded states, from the env's camera."""
-    renderer = renderer or default_renderer(size)
-    model, data = ws.model, ws.data
-    renderer.bind(model)
-    frames = np.empty((len(qpos), size, size, 3), dtype=np.uint8)
-    for k in range(len(qpos)):
-        data.qpos[:] = qpos[k]
-        data.mocap_pos[:] = mocap_pos[k]
-        data.mocap_quat[:] = mocap_quat[k]
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_camlight(model, data)
-        frames[k] = renderer.render(data, tt.CAMERA_NAME, size, size)
-    return frames

@@ -1,4 +1,7 @@
-"""Cache generated human clips of one split as .npz: python -m eval.bridge.cache_human_clips SPLIT PER_CLASS SEED0."""
+"""Cache generated human clips of one split as .npz:
+
+python -m eval.bridge.cache_human_clips SPLIT PER_CLASS SEED0 [--agent-agnostic]   # without the hand
+"""
 
 import sys
 import time
@@ -10,7 +13,8 @@ from dataset_builders.human_videos.generate import ClipRequest, generate_clip
 from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 
 split, per_class, seed0 = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-out = f"outputs/human_cache/{split}_n{per_class}_s{seed0}.npz"
+agent_agnostic = "--agent-agnostic" in sys.argv[4:]
+out = f"outputs/human_cache/{split}_n{per_class}_s{seed0}{'_aa' if agent_agnostic else ''}.npz"
 frames, labels, names, tasks = [], [], [], []
 t = time.time()
 classes = list(CLASS_SPECS)
@@ -23,7 +27,15 @@ else:
 for j, (name, task) in enumerate(jobs):
     for i in range(per_class):
         try:
-            c = generate_clip(ClipRequest(name, seed=seed0 + 1000 * j + i, split=split, robot_task=task))
+            c = generate_clip(
+                ClipRequest(
+                    name,
+                    seed=seed0 + 1000 * j + i,
+                    split=split,
+                    robot_task=task,
+                    agent_agnostic=agent_agnostic,
+                )
+            )
         except Exception as e:  # noqa
             print("fail", name, i, e, flush=True)
             continue

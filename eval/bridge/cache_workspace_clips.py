@@ -2,6 +2,7 @@
 
     python -m eval.bridge.cache_workspace_clips prompts_workspace 10 700000 --paper-tasks --variant 1
     python -m eval.bridge.cache_workspace_clips train_workspace 40 800000      # e6's training clips
+    ... --agent-agnostic   # without the hand and forearm (the agent-agnostic variant), file suffix _aa
 
 Writes outputs/human_cache/<split>[_v<variant>]_n<per_task>_s<seed0>_scene<SCENE_VERSION>.npz (frames, labels,
 names, tasks; the scene version tells the cameras apart, ``scene.SCENE_VERSION``); task j,
@@ -35,6 +36,9 @@ def main() -> None:
         "--paper-tasks", action="store_true", help="only the paper's three tasks (default: all six)"
     )
     parser.add_argument("--variant", type=int, default=None, help="TableTop variant (default: cycle 1-4)")
+    parser.add_argument(
+        "--agent-agnostic", action="store_true", help="render without the hand and forearm (file suffix _aa)"
+    )
     args = parser.parse_args()
     classes = list(CLASS_SPECS)
     frames, labels, names, tasks = [], [], [], []
@@ -53,7 +57,7 @@ def main() -> None:
                 extra={} if args.variant is None else {"tabletop_variant": args.variant},
             )
             try:
-                clip = generate_workspace_clip(job, 16, 96)
+                clip = generate_workspace_clip(job, 16, 96, agent_agnostic=args.agent_agnostic)
             except RuntimeError as err:  # no accepted attempt for this seed: counted, not fatal
                 print("no clip", task, i, repr(err)[:200], flush=True)
                 continue
@@ -63,7 +67,8 @@ def main() -> None:
             tasks.append(task)
         print(task, len(frames), f"{time.time() - start:.0f} s", flush=True)
     variant = "" if args.variant is None else f"_v{args.variant}"
-    out = f"outputs/human_cache/{args.split}{variant}_n{args.per_task}_s{args.seed0}_scene{tt.SCENE_VERSION}.npz"
+    out = f"outputs/human_cache/{args.split}{variant}_n{args.per_task}_s{args.seed0}_scene{tt.SCENE_VERSION}"
+    out += "_aa.npz" if args.agent_agnostic else ".npz"
     np.savez(
         out, frames=np.stack(frames), labels=np.array(labels), names=np.array(names), tasks=np.array(tasks)
     )

@@ -87,23 +87,33 @@ def load_items(path: str | Path) -> list[dict]:
 def train(recipe: str, seed: int, camera: str, root: Path) -> Path:
     """Train (or reuse) the recipe's encoders; returns their directory."""
     out = Path(f"outputs/exp/camera/enc_{recipe}_s{seed}" + (f"_{camera}" if recipe == "e7" else ""))
+    train_files = [f"{CACHE}/train_n100_s0.npz"] + (
+        [root / WORKSPACE_TRAIN[camera]] if recipe == "e7" else []
+    )
+    extra = ["--include-workspace-train"] if recipe == "e7" else []
+    return train_e5_recipe(
+        out, train_files, f"{CACHE}/validation_n12_s300000.npz", seed, extra, f"{recipe} {camera}"
+    )
+
+
+def train_e5_recipe(
+    out: Path, train_files: list, val_file: str | Path, seed: int, extra: list[str] = (), tag: str = ""
+) -> Path:
+    """The e5 recipe (conv3d on differences + the change frame, 14 epochs) on cached clips; reused when
+    ``out/metrics.json`` exists. Returns ``out``."""
     if (out / "metrics.json").is_file():
         return out
-    train_items = load_items(f"{CACHE}/train_n100_s0.npz")
-    if recipe == "e7":
-        train_items += load_items(root / WORKSPACE_TRAIN[camera])
+    train_items = [item for f in train_files for item in load_items(f)]
     cfg = parse_args(
         ["--dataset", "cached-npz", "--output-dir", str(out), "--no-progress", "--seed", str(seed)]
         + ["--inputs", "diff,change", "--epochs", "14"]
-        + (["--include-workspace-train"] if recipe == "e7" else [])
+        + list(extra)
     )
     probe = ViPEncoderConfig(num_frames=cfg.num_frames, image_size=cfg.image_size)
     clips = preprocess_items(train_items, ViPVideoEncoder(probe), progress=False)
-    val = preprocess_items(
-        load_items(f"{CACHE}/validation_n12_s300000.npz"), ViPVideoEncoder(probe), progress=False
-    )
+    val = preprocess_items(load_items(val_file), ViPVideoEncoder(probe), progress=False)
     metrics = train_all(cfg, clips, val)
-    print(f"[{recipe} s{seed} {camera}] human validation top-1 {metrics['validation_top1']:.3f}", flush=True)
+    print(f"[{tag} s{seed}] human validation top-1 {metrics['validation_top1']:.3f}", flush=True)
     return out
 
 

@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from lerobot_vip.agent_agnostic import hidden_bodies, robot_bodies
 from lerobot_vip.envs.tabletop import scene
 from lerobot_vip.envs.tabletop.tasks import ENV_STATE_DIM, TASKS, check_task
 
@@ -126,6 +127,7 @@ class TableTopEnv(gym.Env):
         self._faucet_qadr = m.joint(scene.FAUCET_JOINT).qposadr[0]
         self._spec = scene.VARIANTS[self.variant]
         self._renderer: mujoco.Renderer | None = None
+        self._robot_bodies: np.ndarray | None = None  # for render_agent_agnostic, found on first use
 
         h, w = self.image_size
         obs_spaces = {
@@ -240,6 +242,14 @@ class TableTopEnv(gym.Env):
         if self.render_mode is None:
             return None
         return self._render()
+
+    def render_agent_agnostic(self) -> np.ndarray:
+        """The camera image (H, W, 3) uint8 with the robot removed (``lerobot_vip.agent_agnostic``): the scene
+        and its objects only, what the agent-agnostic variant of the bridge embeds. Physics is untouched."""
+        if self._robot_bodies is None:
+            self._robot_bodies = robot_bodies(self.model)
+        with hidden_bodies(self.model, self._robot_bodies):
+            return self._render()
 
     def close(self):
         if self._renderer is not None:

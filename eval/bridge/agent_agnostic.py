@@ -1,0 +1,157 @@
+"""The bridge issue, item 3: agent-agnostic video, the manipulator removed from the frames in both domains.
+
+    python -m eval.bridge.agent_agnostic --seeds 0 1 --variants 1 2 3 4
+    python -m eval.bridge.agent_agnostic --merge   # -> docs/results/translation_precision_agent_agnostic.json
+
+A named variant (``agent_agnostic``), reported beside the paper's setting, never in its place. Everything but
+the pixels is the paper setting of docs/results/translation_precision.json: the e5 recipe (conv3d on
+differences + the change frame, 14 epochs, wild human clips only, ``camera_before_after.train_e5_recipe``),
+the same clip seeds, the same 10 held-out wild prompts and 10 workspace prompts per task, the same 1000
+random-play episodes (seeds 0-999) per variant, k = 1%. The variant renders every one of them without its
+manipulator (``lerobot_vip.agent_agnostic``): the human clips the encoder trains on and the prompts without
+the hand and forearm (``ClipRequest(agent_agnostic=True)``; the same simulation), the robot library without
+the arm (``TableTopEnv.render_agent_agnostic``). The caches (suffix ``_aa``) come from
+
+    python -m eval.bridge.cache_human_clips train 100 0 --agent-agnostic      # and validation 12 300000,
+    python -m eval.bridge.cache_human_clips prompts_wild 10 500000 --agent-agnostic
+    python -m eval.bridge.cache_workspace_clips prompts_workspace 10 700000 --paper-tasks --variant V --agent-agnostic
+    python -m eval.bridge.cache_play_library V 1000 0 --agent-agnostic
+
+Each (seed, variant) run measures both settings in the same process, the paper's (the e5 encoder of
+``camera_before_after`` on the usual frames) as the control and the variant's (its own encoder on agent-agnostic
+frames), with the ViP (SupCon) and DVD-style similarities, and the library's self-kNN precision and mean
+pairwise cosine under each ViP embedding. Runs are files under ``outputs/exp/agent_agnostic/``, skipped when
+present, so a killed sweep resumes.
+"""
+
+# ruff: noqa: E402  (torch threads are set before the heavy imports)
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+torch.set_num_threads(1)
+
+from eval.bridge.camera_before_after import CACHE, load_items, train_e5_recipe
+from eval.bridge.temporal_focus import encoder_dir, merge, paper_setting_prompts, print_table
+from eval.translation_precision import (
+    PromptVideos,
+    build_play_library,
+    evaluate,
+    library_separability,
+    load_similarities,
+)
+from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
+
+SETTING = "agent_agnostic"
+RUNS = Path("outputs/exp/agent_agnostic")
+RESULTS = Path("docs/results/translation_precision_agent_agnostic.json")
+SIMILARITIES = ("vip", "dvd")
+
+
+def agent_agnostic_encoder(seed: int) -> Path:
+    """The e5 recipe trained on the agent-agnostic human clips (no hand in any frame)."""
+    return train_e5_recipe(
+        RUNS / f"enc_e5_aa_s{seed}",
+        [f"{CACHE}/train_n100_s0_aa.npz"],
+        f"{CACHE}/validation_n12_s300000_aa.npz",
+        seed,
+        tag=SETTING,
+    )
+
+
+def agent_agnostic_prompts(variant: int) -> tuple[PromptVideos, PromptVideos]:
+    """The paper setting's prompts (``temporal_focus.paper_setting_prompts``), rendered without the hand."""
+
+    def prompts(path: str, tier: str) -> PromptVideos:
+        items = load_items(path)
+        return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], tier)
+
+    return (
+        prompts(f"{CACHE}/prompts_wild_n10_s500000_aa.npz", "wild"),
+        prompts(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}_aa.npz", "workspace"),
+    )
+
+
+def run(seed: int, variant: int, episodes: int) -> Path:
+    path = RUNS / f"e5_s{seed}_v{variant}.json"
+    if path.is_file():
+        print(f"{path} exists: skipped", flush=True)
+        return path
+    start = time.time()
+    results, self_knn = {}, {}
+    for setting, enc, prompts, aa in (
+        ("paper", encoder_dir(seed), paper_setting_prompts(variant), False),
+        (SETTING, agent_agnostic_encoder(seed), agent_agnostic_prompts(variant), True),
+    ):
+        sims = load_similarities(enc, list(SIMILARITIES))
+        library = build_play_library(variant, episodes, 0, (96, 96), agent_agnostic=aa)
+        library.name = f"env{variant}"
+        for sim, cells in evaluate(sims, [library], list(prompts), progress=False).items():
+            results[f"{setting}/{sim}"] = cells
+        self_knn[setting] = library_separability(sims[0].embed(library.videos), library.successes)
+        print(f"[s{seed} v{variant}] {setting} done ({time.time() - start:.0f} s)", flush=True)
+    RUNS.mkdir(parents=True, exist_ok=True)
+    record = {
+        "seed": seed,
+        "variant": variant,
+        "results": results,
+        "self_knn": self_knn,
+        "seconds": time.time() - start,
+    }
+    path.write_text(json.dumps(record, indent=1))
+    return path
+
+
+def merge_runs(argv: list[str] | None) -> dict:
+    """The runs -> cells in translation_precision.json's layout (``setting`` paper or agent_agnostic), with
+    the self-kNN precision of each setting's library per run."""
+    out = merge(
+        argv,
+        runs=RUNS,
+        results=RESULTS,
+        setting_of=lambda sim: sim.split("/")[0],
+        description="Agent-agnostic video (issue 10, item 3; a named variant): translation precision at k = 1% "
+        "(top-10 of 1000 random-play episodes, seeds 0-999) with the manipulator removed from every frame in "
+        "both domains (human clips for training, prompts, robot library), beside the paper setting measured in "
+        "the same runs; e5 recipe, wild human clips only; mean over encoder training seeds. self_knn: per run, "
+        "setting and task, the share of a positive's 10 nearest other library episodes that are positive, and "
+        "the library's mean pairwise cosine, under that setting's ViP embedding.",
+        module="eval.bridge.agent_agnostic",
+    )
+    for cell in out["cells"]:
+        cell["similarity"] = cell["similarity"].split("/")[1]
+    out["self_knn"] = {
+        f"s{r['seed']}_v{r['variant']}": r["self_knn"]
+        for r in (json.loads(p.read_text()) for p in sorted(RUNS.glob("e5_s*_v*.json")))
+    }
+    RESULTS.write_text(json.dumps(out, indent=1))
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--variants", type=int, nargs="+", default=[1, 2, 3, 4])
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--merge", action="store_true", help="only merge the runs into " + str(RESULTS))
+    args = parser.parse_args(argv)
+    if not args.merge:
+        for seed in args.seeds:
+            for variant in args.variants:
+                run(seed, variant, args.episodes)
+    out = merge_runs(argv)
+    for setting in ("paper", SETTING):
+        print(f"\n{setting}")
+        print_table({"cells": [c for c in out["cells"] if c["setting"] == setting]})
+
+
+if __name__ == "__main__":
+    main()
