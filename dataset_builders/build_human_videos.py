@@ -33,10 +33,20 @@ def make_clip(job: Job, config: BuildConfig):
     if job.tier == "workspace":
         from dataset_builders.human_videos.workspace import generate_workspace_clip
 
-        return generate_workspace_clip(job, config.num_frames, config.size)
+        return generate_workspace_clip(
+            job, config.num_frames, config.size, agent_agnostic=config.agent_agnostic
+        )
     from dataset_builders.human_videos.generate import ClipRequest, generate_clip
 
-    request = ClipRequest(job.class_name, job.seed, job.split, config.num_frames, config.size, job.robot_task)
+    request = ClipRequest(
+        job.class_name,
+        job.seed,
+        job.split,
+        config.num_frames,
+        config.size,
+        job.robot_task,
+        agent_agnostic=config.agent_agnostic,
+    )
     return generate_clip(request)
 
 
@@ -102,6 +112,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=[1, 2, 3, 4],
         help="film every in-workspace prompt in this TableTop variant (scene and camera); default: cycle 1-4",
     )
+    p.add_argument(
+        "--agent-agnostic",
+        action="store_true",
+        help="render every clip without the hand and forearm (a named variant; lerobot_vip/agent_agnostic.py)",
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--resume", action="store_true", help="continue a killed build in --out")
     p.add_argument("--keep-staging", action="store_true", help="keep the per-clip files after finalising")
@@ -125,6 +140,7 @@ def config_from_args(args: argparse.Namespace) -> BuildConfig:
         workspace_prompts=not args.no_workspace_prompts,
         workspace_train_clips_per_class=args.workspace_train_clips_per_class,
         workspace_variant=args.workspace_variant,
+        agent_agnostic=args.agent_agnostic,
     )
 
 

@@ -16,6 +16,11 @@ success tests) is written beside it, in ``meta/vip_episode_outcomes.json``, for 
 
 With ``--encoder`` each episode also gets ``observation.video_embedding`` = f_theta(episode frames),
 the same value ``dataset_builders.embed_dataset`` would compute from the stored frames.
+
+With ``--agent-agnostic`` the camera frames are rendered without the robot (``lerobot_vip/agent_agnostic.py``):
+the same episodes (seeds, actions, states, outcomes), a view no policy can act on. Embedded with an encoder of
+the agent-agnostic variant, it is the retrieval library that ``python -m lerobot_vip.rekey_library`` puts into
+a key/value ViP checkpoint trained on the ordinary play data of the same seeds.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ _worker_env = None
 _worker_behaviour_spec = None
 
 
-def _init_worker(variant: int, image_size: int, behaviour: str) -> None:
+def _init_worker(variant: int, image_size: int, behaviour: str, agent_agnostic: bool = False) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import torch
 
@@ -48,7 +53,9 @@ def _init_worker(variant: int, image_size: int, behaviour: str) -> None:
 
     global _worker_env, _worker_behaviour_spec
     task = behaviour.split(":", 1)[1] if behaviour.startswith("expert:") else "close_drawer"
-    _worker_env = TableTopEnv(task=task, variant=variant, image_size=(image_size, image_size))
+    _worker_env = TableTopEnv(
+        task=task, variant=variant, image_size=(image_size, image_size), render_robot=not agent_agnostic
+    )
     _worker_behaviour_spec = behaviour
 
 
@@ -86,6 +93,8 @@ def _generate(job: tuple[int, int, str]) -> int:
 def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
     staging.mkdir(parents=True, exist_ok=True)
     build_args = {k: getattr(args, k) for k in ("variant", "episodes", "seed", "image_size", "behaviour")}
+    if args.agent_agnostic:
+        build_args["agent_agnostic"] = True
     args_file = staging / STAGING_ARGS
     if args_file.exists():
         previous = json.loads(args_file.read_text())
@@ -104,7 +113,7 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
         print(f"resuming: {len(done)} of {args.episodes} episodes already staged in {staging}")
     if not todo:
         return
-    initargs = (args.variant, args.image_size, args.behaviour)
+    initargs = (args.variant, args.image_size, args.behaviour, args.agent_agnostic)
     start = time.perf_counter()
     if args.workers <= 1:
         _init_worker(*initargs)
@@ -236,6 +245,9 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
         "note": "Evaluation-only labels (simulator success tests); ViP training never reads this file.",
         "variant": args.variant,
         "behaviour": args.behaviour,
+        # True: the camera frames leave the robot out (a retrieval library of the agent-agnostic variant, which
+        # no policy can act on; lerobot_vip.rekey_library puts its keys into a trained key/value checkpoint)
+        "agent_agnostic": bool(args.agent_agnostic),
         "seeds": [args.seed, args.seed + args.episodes - 1],
         "base_rates": {
             task: float(np.mean([o["success"][task] for o in outcomes])) for task in outcomes[0]["success"]
@@ -279,6 +291,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--videos", action="store_true", help="store the camera as MP4 (default: PNG frames)")
     parser.add_argument("--repo-id", default=REPO_ID_DEFAULT)
     parser.add_argument("--keep-staging", action="store_true")
+    parser.add_argument(
+        "--agent-agnostic",
+        action="store_true",
+        help="render the camera without the robot: a retrieval library for the agent-agnostic variant (not for "
+        "training a policy, which must see the arm)",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")

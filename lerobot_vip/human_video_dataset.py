@@ -122,7 +122,8 @@ class HumanVideoDataset(Sequence):
         return np.array([self._index[c] for c in self.hf["class_name"]], dtype=np.int64)
 
 
-def _read_info(path_or_repo_id: str, revision: str | None) -> dict:
+def read_dataset_info(path_or_repo_id: str, revision: str | None = None) -> dict:
+    """The dataset's ``human_videos.json`` (counts, classes, build config, ``agent_agnostic``); {} if absent."""
     local = Path(path_or_repo_id)
     if local.is_dir():
         f = local / INFO_FILE
@@ -155,7 +156,7 @@ def load_human_videos(
     import datasets
 
     source = str(path_or_repo_id)
-    info = _read_info(source, revision)
+    info = read_dataset_info(source, revision)
     local = Path(source)
     if local.is_dir():
         files = sorted((local / "data").glob(f"{split}-*.parquet"))

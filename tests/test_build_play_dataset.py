@@ -123,3 +123,23 @@ def test_sharded_writers_merge_into_the_one_process_dataset(tmp_path, encoder_di
         for key in ("observation.image", "observation.state", "action", "observation.video_embedding",
                     "episode_index", "frame_index", "index"):  # fmt: skip
             assert torch.equal(x[key], y[key]), (i, key)
+
+
+def test_agent_agnostic_build_is_the_same_episodes_without_the_robot(tmp_path):
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    main(["--out", str(tmp_path / "a"), *ARGS, "--keep-staging"])
+    main(["--out", str(tmp_path / "aa"), *ARGS, "--keep-staging", "--agent-agnostic"])
+    normal = np.load(tmp_path / "a.staging" / "episode_000001.npz")
+    agnostic = np.load(tmp_path / "aa.staging" / "episode_000001.npz")
+    for key in ("actions", "agent_pos", "environment_state"):  # the same episode
+        np.testing.assert_array_equal(normal[key], agnostic[key])
+    assert not np.array_equal(normal["frames"], agnostic["frames"])
+    env = TableTopEnv(image_size=(32, 32))
+    try:
+        env.reset(seed=6)  # episode 1 of --seed 5: its first frame, rendered without the robot
+        np.testing.assert_array_equal(agnostic["frames"][0], env.render_agent_agnostic())
+    finally:
+        env.close()
+    assert load_episode_outcomes(tmp_path / "aa")["agent_agnostic"] is True
+    assert load_episode_outcomes(tmp_path / "a")["agent_agnostic"] is False

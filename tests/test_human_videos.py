@@ -186,6 +186,20 @@ def built(tmp_path_factory) -> Path:
     return out
 
 
+def test_agent_agnostic_build_records_it_and_draws_no_hand(built, tmp_path):
+    from dataset_builders.build_human_videos import main
+    from lerobot_vip.human_video_dataset import read_dataset_info
+
+    args = ["--clips-per-class", "1", "--val-clips-per-class", "1", "--prompts-per-task", "1", "--num-frames", "4",
+            "--size", "32", "--workers", "1", "--no-workspace-prompts", "--classes", "Pretending to poke something"]  # fmt: skip
+    assert main(["--out", str(tmp_path / "aa"), *args, "--agent-agnostic"]) == 0
+    assert read_dataset_info(tmp_path / "aa")["agent_agnostic"] is True
+    assert read_dataset_info(built)["agent_agnostic"] is False
+    clip = next(iter(load_human_videos(tmp_path / "aa", split="train")))
+    frames = clip["frames"].astype(int)
+    assert np.abs(frames[1:] - frames[:-1]).mean() < 0.1  # a pretend action without the hand: nothing moves
+
+
 def test_built_dataset_loads_with_aligned_labels(built):
     train = load_human_videos(built, split="train")
     assert len(train) == len(CLASS_NAMES) and train.classes == list(CLASS_NAMES)

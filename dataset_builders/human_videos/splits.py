@@ -34,6 +34,9 @@ class BuildConfig:
     workspace_train_clips_per_class: int = 0  # > 0 adds a "train_workspace" split (off by default)
     # TableTop variant (1-4) whose scene and camera film every prompts_workspace clip; None: cycle 1-4
     workspace_variant: int | None = None
+    # render every clip without the hand and forearm (the agent-agnostic variant, lerobot_vip/agent_agnostic.py):
+    # the same simulations and outcome checks, other pixels; for encoders of that named variant only
+    agent_agnostic: bool = False
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.classes if c not in CLASS_SPECS]

@@ -153,6 +153,8 @@ def finalize(out: Path, config: BuildConfig, jobs: list[Job], keep_staging: bool
         # the train split holds wild scenes only; TableTop-scene training clips, if asked for, are a split apart
         "workspace_in_training": False,
         "train_workspace_split": config.workspace_train_clips_per_class > 0,
+        # the hand and forearm are left out of every frame (a named variant of the bridge)
+        "agent_agnostic": config.agent_agnostic,
         "config": config.to_dict(),
         "outcome_checks": {
             c: {
@@ -199,6 +201,13 @@ def _row(out: Path, job: Job, classes: tuple[str, ...]) -> dict:
     }
 
 
+_AGENT_AGNOSTIC_NOTE = """
+**Agent-agnostic variant**: every clip is rendered without the hand and forearm (the same simulations and
+outcome checks; only the objects are drawn, moving as the hand moved them), for encoders of the bridge's named
+agent-agnostic variant, whose robot library is rendered without the robot (lerobot_vip/agent_agnostic.py).
+"""
+
+
 def dataset_card(info: dict, splits: list[str]) -> str:
     """README.md with the YAML header that maps split names to parquet files."""
     yaml = "\n".join(f"  - split: {s}\n    path: data/{s}-*.parquet" for s in splits)
@@ -233,7 +242,7 @@ bytes of the (T, H, W, 3) array (`numpy.frombuffer(row["frames"], numpy.uint8).r
 - `prompts_wild`: prompts per robot task in held-out styles (textures, colours, hands, viewpoints, object
   variants never used in training);
 - `prompts_workspace`: the same hand in the TableTop scene itself (no robot): only the embodiment differs.
-
+{_AGENT_AGNOSTIC_NOTE if info.get("agent_agnostic") else ""}
 Classes (SSv2 id: template):
 {classes}
 """

@@ -40,6 +40,7 @@ from lerobot_vip.encoders.training import (
 )
 from lerobot_vip.encoders.videomae import DEFAULT_VIDEOMAE_ID, VideoMAEBackbone
 from lerobot_vip.encoders.vip_encoder import ViPEncoderConfig, ViPVideoEncoder
+from lerobot_vip.human_video_dataset import read_dataset_info
 from lerobot_vip.similarity.dvd import DVDSimilarity
 
 
@@ -264,6 +265,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     metrics["training_scenes"] = (
         "wild+workspace (named variant)" if cfg.include_workspace_train else "wild only"
     )
+    # a dataset rendered without the hand (build_human_videos --agent-agnostic) makes an encoder of the named
+    # agent-agnostic variant: its prompts and robot library must be rendered without the manipulator too
+    metrics["agent_agnostic"] = bool(read_dataset_info(cfg.dataset).get("agent_agnostic", False))
     Path(cfg.output_dir, "metrics.json").write_text(json.dumps(metrics, indent=2))
     print(json.dumps(metrics, indent=2))
     return metrics

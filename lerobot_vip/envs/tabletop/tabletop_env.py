@@ -74,6 +74,9 @@ class TableTopEnv(gym.Env):
         render_mode: ``"rgb_array"`` or None.
         terminate_on_success: end the episode at the first success (default off: fixed-length
             episodes, as in the paper).
+        render_robot: draw the robot in ``pixels`` and ``render()`` (default). False renders the agent-agnostic
+            view (``lerobot_vip.agent_agnostic``): the scene and its objects only, for libraries of the bridge's
+            agent-agnostic variant; a policy cannot act on it.
         success_at_end: report ``info["is_success"]`` on the episode's last step only, where it is the
             episode's outcome (default). The paper judges close_drawer on the final state, and
             ``lerobot-eval`` counts an episode as a success if any step reports one; reporting at the end
@@ -92,6 +95,7 @@ class TableTopEnv(gym.Env):
         render_mode: str | None = "rgb_array",
         terminate_on_success: bool = False,
         success_at_end: bool = True,
+        render_robot: bool = True,
     ):
         self.task = check_task(task).name
         scene.check_variant(variant)
@@ -114,6 +118,7 @@ class TableTopEnv(gym.Env):
             )
         self.terminate_on_success = terminate_on_success
         self.success_at_end = success_at_end
+        self.render_robot = bool(render_robot)
 
         self.model = scene.load_tabletop_model(self.variant, image_size=self.image_size)
         self.data = mujoco.MjData(self.model)
@@ -246,10 +251,7 @@ class TableTopEnv(gym.Env):
     def render_agent_agnostic(self) -> np.ndarray:
         """The camera image (H, W, 3) uint8 with the robot removed (``lerobot_vip.agent_agnostic``): the scene
         and its objects only, what the agent-agnostic variant of the bridge embeds. Physics is untouched."""
-        if self._robot_bodies is None:
-            self._robot_bodies = robot_bodies(self.model)
-        with hidden_bodies(self.model, self._robot_bodies):
-            return self._render()
+        return self._render(robot=False)
 
     def close(self):
         if self._renderer is not None:
@@ -257,7 +259,13 @@ class TableTopEnv(gym.Env):
             self._renderer = None
 
     # ---- internals ----
-    def _render(self) -> np.ndarray:
+    def _render(self, robot: bool | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 from the env's camera; ``robot`` (default: ``render_robot``) draws the robot."""
+        if not (self.render_robot if robot is None else robot):
+            if self._robot_bodies is None:
+                self._robot_bodies = robot_bodies(self.model)
+            with hidden_bodies(self.model, self._robot_bodies):
+                return self._render(robot=True)
         if self._renderer is None:
             h, w = self.image_size
             try:
