@@ -97,7 +97,14 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     from eval.benchmark.__main__ import run_benchmark
 
     size = dataclasses.replace(SIZES["smoke"], tiers=("wild",), held_out_tasks=())
-    rows = ("random_play", "vip", "vip_paper_design", "human_video_as_input", "vip_oracle")
+    rows = (
+        "random_play",
+        "vip",
+        "vip_paper_design",
+        "human_video_as_input",
+        "vip_oracle",
+        "vip_agent_agnostic",
+    )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
     results = json.loads((out / "results.json").read_text())
@@ -121,6 +128,18 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         c["translation_precision"] is None for c in results["cells"] if c["row"] == "human_video_as_input"
     )
     assert "ViP (Ours)" in report.read_text() and "Human video as input" in report.read_text()
+    # the agent-agnostic variant: its own hand-free encoder, the vip policy re-keyed with the robot-free library
+    encoder_metrics = json.loads((out / "s0" / "encoders_agent_agnostic" / "metrics.json").read_text())
+    assert encoder_metrics["agent_agnostic"] is True
+    assert json.loads((out / "s0" / "encoders" / "metrics.json").read_text())["agent_agnostic"] is False
+    rekeyed, trained = out / "s0" / "v1" / "vip_agent_agnostic", out / "s0" / "v1" / "train_vip"
+    weights = trained / "checkpoints" / "last" / "pretrained_model" / "model.safetensors"
+    assert (rekeyed / "model.safetensors").read_bytes() == weights.read_bytes()
+    agnostic = [c for c in results["cells"] if c["row"] == "vip_agent_agnostic"]
+    assert len(agnostic) == len(size.tasks) and all(
+        0.0 <= c["translation_precision"] <= 1.0 for c in agnostic
+    )
+    assert "agent-agnostic" in report.read_text()
 
     cells = sorted((out / "cells").rglob("*.json"))
     stamps = {p: p.stat().st_mtime_ns for p in cells}

@@ -47,12 +47,13 @@ LABELS = {
     "vip_paper_design": "ViP (Ours), the paper's design (policy on e^r)",
     "vip_paper_design_random": "ViP (Random), the paper's design",
     "vip_paper_design_oracle": "ViP (Oracle, k), the paper's design",
+    "vip_agent_agnostic": "ViP (Ours), agent-agnostic video (named variant: no manipulator in either domain)",
     "act_play": "LeRobot ACT, play data (no task: lower reference)",
     "diffusion_play": "LeRobot Diffusion, play data (no task: lower reference)",
     "act_expert": "LeRobot ACT, per-task labelled expert demos (upper reference, not zero-shot)",
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
 }
-PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip")
+PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic")
 PAPER_DESIGN_CONTROLS = ("vip_paper_design_random", "vip_paper_design_oracle")
 REFERENCES = ("act_play", "diffusion_play", "act_expert", "diffusion_expert")  # LeRobot's policies, no prompt
 
@@ -206,12 +207,14 @@ def build_report(results: dict, out: Path) -> str:
         refs = [r for r in ("act_play", "diffusion_play", "act_expert", "diffusion_expert") if r in rows_run]
         short = {"random_play": "random play", "vip_random": "ViP (Random)", "vip_oracle": "ViP (Oracle, k)",
                  "human_video_as_input": "human video as input", "vip_cosine": "cosine", "vip_dvd": "DVD",
-                 "vip": "ours", "vip_paper_design": "ours, paper design",
+                 "vip": "ours", "vip_paper_design": "ours, paper design", "vip_agent_agnostic": "ours, agent-agnostic",
                  "vip_paper_design_random": "Random, paper design", "vip_paper_design_oracle": "Oracle, paper design",
                  "act_play": "ACT play", "diffusion_play": "Diffusion play",
                  "act_expert": "ACT expert", "diffusion_expert": "Diffusion expert"}  # fmt: skip
+        precision_rows = [r for r in ("vip", "vip_agent_agnostic") if r in rows_run] or ["vip"]
         header = ([short[c] for c in controls] + [f"{short[r]}, {t}" for r, t in prompted]
-                  + ["precision ours (" + " / ".join(size["tiers"]) + "), base rate"])  # fmt: skip
+                  + [f"precision {short[r]} (" + " / ".join(size["tiers"]) + "), base rate"
+                     for r in precision_rows])  # fmt: skip
         lines.extend(["", f"## {title}", "",
                       "ViP rows and their controls; precision = translation precision of ours (share of the k "
                       "retrieved play episodes that do the task) beside the library's base rate.", "",
@@ -223,11 +226,12 @@ def build_report(results: dict, out: Path) -> str:
                     _fmt(*_mean_sd(select(cells, row=r, variant=v, task=task, tier=t))[:2])
                     for r, t in prompted
                 ]
-                ours = [select(cells, row="vip", variant=v, task=task, tier=t) for t in size["tiers"]]
-                base = next((c["library_base_rate"] for o in ours for c in o), None)
-                vals.append(" / ".join(
-                    f"{np.mean([c['translation_precision'] for c in o]):.2f}" if o else "—" for o in ours
-                ) + (f", {base:.2f}" if base is not None else ""))  # fmt: skip
+                for r in precision_rows:
+                    ours = [select(cells, row=r, variant=v, task=task, tier=t) for t in size["tiers"]]
+                    base = next((c["library_base_rate"] for o in ours for c in o), None)
+                    vals.append(" / ".join(
+                        f"{np.mean([c['translation_precision'] for c in o]):.2f}" if o else "—" for o in ours
+                    ) + (f", {base:.2f}" if base is not None else ""))  # fmt: skip
                 lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")
         if refs:
             lines.extend(["", "LeRobot's policies on the same variant and seeds: trained on the same unlabelled play "

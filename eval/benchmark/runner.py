@@ -17,6 +17,11 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 | vip_paper_design     | the same with the paper's design (the policy conditioned on e^r itself): its own     |
 |                      | training, with its own ViP (Oracle) and ViP (Random) controls (cells                |
 |                      | vip_paper_design_oracle / _random); human_video_as_input runs on it                 |
+| vip_agent_agnostic   | a named variant (not the paper's setting): ViP (ours) with video that leaves the     |
+|                      | manipulator out in both domains (lerobot_vip/agent_agnostic.py): f_theta trained on   |
+|                      | the human clips without the hand, prompts without the hand, library keys from the     |
+|                      | same play episodes rendered without the robot; the vip checkpoint itself, re-keyed    |
+|                      | (lerobot_vip.rekey_library: the key/value policy never reads its keys)                |
 | k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts (cells vip_k<k>)     |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
 |                      | the task (the lower reference)                                                     |
@@ -49,7 +54,9 @@ from eval.rollouts import SavedPolicy
 
 EVAL_SEED = 1_000_000
 # rows measured on the ViP checkpoint trained on the play data, and every row that needs that play data
-ON_VIP_CHECKPOINT = ("vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", *TABLE_I_ROWS)
+ON_VIP_CHECKPOINT = (
+    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", *TABLE_I_ROWS
+)  # fmt: skip
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 # rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
 ON_PAPER_DESIGN_CHECKPOINT = ("vip_paper_design", "human_video_as_input")
@@ -59,7 +66,9 @@ ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkp
     "vip_cosine": {},
     "vip_dvd": {"similarity": "dvd"},
     "human_video_as_input": {"similarity": "none"},
+    "vip_agent_agnostic": {},
 }
+AGENT_AGNOSTIC = "agent_agnostic"  # the named variant's artifacts carry this suffix
 
 
 def eval_seed(variant: int, task_index: int) -> int:
@@ -89,21 +98,48 @@ class Benchmark:
         for variant in size.variants:
             if self.wants("random_play"):
                 self.random_play(variant)
+        human_aa = None
+        if self.wants("vip_agent_agnostic"):
+            human_aa = stages.human_videos(
+                self.out,
+                size.human_clips_per_class,
+                size.prompts_per_task,
+                size.variants,
+                agent_agnostic=True,
+            )
         for seed in size.seeds:
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
+            encoders_aa = human_aa and stages.encoders(
+                self.out,
+                human_aa,
+                seed,
+                size.encoder_epochs,
+                size.encoder_args,
+                name=f"encoders_{AGENT_AGNOSTIC}",
+            )
             for variant in size.variants:
-                prompts = {
-                    tier: stages.prompt_set(
-                        self.out, human, tier, variant, self.all_tasks, size.prompts_per_task
-                    )
-                    for tier in size.tiers
-                }
-                self.variant_seed(variant, seed, encoders, prompts, human)
+                prompts = self.prompt_sets(human, variant)
+                agent_agnostic = human_aa and (
+                    encoders_aa,
+                    self.prompt_sets(human_aa, variant, AGENT_AGNOSTIC),
+                )
+                self.variant_seed(variant, seed, encoders, prompts, human, agent_agnostic)
         return self.store.all_cells()
 
+    def prompt_sets(self, human: Path, variant: int, suffix: str | None = None) -> dict[str, Path]:
+        """{tier: prompt set} of ``human``'s held-out clips for ``variant``."""
+        folder = "prompts" + (f"_{suffix}" if suffix else "")
+        return {
+            tier: stages.prompt_set(
+                self.out, human, tier, variant, self.all_tasks, self.size.prompts_per_task, folder
+            )
+            for tier in self.size.tiers
+        }
+
     def variant_seed(
-        self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path], human: Path
-    ) -> None:
+        self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path], human: Path,
+        agent_agnostic: tuple[Path, dict[str, Path]] | None = None,
+    ) -> None:  # fmt: skip
         size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
         logs = self.out / "logs" / f"s{seed}_v{variant}"
         if any(self.wants(r) for r in ON_PLAY_DATA):
@@ -134,7 +170,10 @@ class Benchmark:
             for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
                 if self.wants(row):
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
+            design = policy.retrieval.design
             policy.close()
+            if agent_agnostic is not None:
+                self.agent_agnostic_cells(folder, logs, checkpoint, design, variant, seed, *agent_agnostic)
         if any(self.wants(r) for r in ON_PAPER_DESIGN_CHECKPOINT):
             self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_cosine"):
@@ -211,6 +250,35 @@ class Benchmark:
         policy.close()
 
     # --- training -----------------------------------------------------------------------------------
+    def agent_agnostic_cells(
+        self, folder: Path, logs: Path, checkpoint: Path, design: str, variant: int, seed: int, encoders: Path,
+        prompts: dict[str, Path],
+    ) -> None:  # fmt: skip
+        """The named agent-agnostic variant: the play episodes of ``checkpoint``'s library rendered without the
+        robot and embedded by the encoder trained on the hand-free human clips, put into the checkpoint as its
+        retrieval keys (the key/value policy never reads them), prompted by the hand-free prompts."""
+        if design != "key_value":
+            print(f"vip_agent_agnostic: skipped, the vip checkpoint uses the {design!r} design (its policy reads "
+                  "the keys, so they cannot be replaced without retraining)")  # fmt: skip
+            return
+        size = self.size
+        play = stages.lerobot_dataset(
+            folder / f"play_{AGENT_AGNOSTIC}", logs / f"play_{AGENT_AGNOSTIC}.log", variant, size.play_episodes,
+            size.image_size, encoder=encoders / "vip", agent_agnostic=True,
+        )  # fmt: skip
+        rekeyed = stages.rekeyed_checkpoint(
+            folder / f"vip_{AGENT_AGNOSTIC}",
+            checkpoint,
+            play,
+            encoders / "vip",
+            logs / f"rekey_{AGENT_AGNOSTIC}.log",
+        )
+        policy = SavedPolicy(rekeyed)
+        outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
+        self.separability_cell("vip_agent_agnostic", policy, outcomes, variant, seed)
+        self.prompted_cells("vip_agent_agnostic", policy, outcomes, variant, seed, prompts, {})
+        policy.close()
+
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:
         return stages.lerobot_train(
             folder / f"train_{name}", logs / f"train_{name}.log", dataset, seed, self.size.train_steps,

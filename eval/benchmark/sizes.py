@@ -112,6 +112,7 @@ ALL_ROWS: tuple[str, ...] = (
     "vip_dvd",
     "vip",
     "vip_paper_design",
+    "vip_agent_agnostic",
     "k_ablation",
     "act_play",
     "diffusion_play",

@@ -8,9 +8,14 @@ Layout under ``--out`` (s = training seed, v = variant):
 
     human/                       generated human videos (train / validation / held-out prompt splits)
     prompts/<tier>_v<v>.json     prompt sets of held-out human clips (+ the .npy clips)
+    human_agent_agnostic/        the same clips without the hand (the agent-agnostic variant's row only)
+    prompts_agent_agnostic/      its prompt sets
     s<s>/encoders/               train_encoder output: vip/ (f_theta, SupCon), backbone_cosine/, dvd/, ...
+    s<s>/encoders_agent_agnostic/  the same trained on human_agent_agnostic/
     s<s>/v<v>/play/              random-play LeRobotDataset embedded with f_theta (no task labels)
     s<s>/v<v>/play_cosine/       the same episodes embedded with backbone_cosine (the cosine row)
+    s<s>/v<v>/play_agent_agnostic/  the same episodes rendered without the robot, embedded by that encoder
+    s<s>/v<v>/vip_agent_agnostic/   the vip checkpoint re-keyed with those embeddings (lerobot_vip.rekey_library)
     s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_cosine, act_play, diffusion_play,
                                  act_expert_<task>, diffusion_expert_<task>
     v<v>/expert_<task>/          labelled scripted-expert demos of one task (the *_expert rows only)
@@ -67,10 +72,17 @@ def set_aside(path: Path) -> None:
     print(f"set aside the unfinished {path} as {target}")
 
 
-def human_videos(out: Path, clips_per_class: int, prompts_per_task: int, variants: tuple[int, ...]) -> Path:
+def human_videos(
+    out: Path,
+    clips_per_class: int,
+    prompts_per_task: int,
+    variants: tuple[int, ...],
+    agent_agnostic: bool = False,
+) -> Path:
     """The generated human dataset. One variant: every in-workspace prompt is filmed in it; several: prompt
-    i of a task is filmed in variant 1 + i % 4, so ``prompts_per_task`` of them per variant are made."""
-    path = out / "human"
+    i of a task is filmed in variant 1 + i % 4, so ``prompts_per_task`` of them per variant are made. With
+    ``agent_agnostic``: the same clips rendered without the hand, ``human_agent_agnostic/``."""
+    path = out / ("human_agent_agnostic" if agent_agnostic else "human")
     if (path / "human_videos.json").exists():
         print(f"reusing {path}")
         return path
@@ -82,19 +94,23 @@ def human_videos(out: Path, clips_per_class: int, prompts_per_task: int, variant
     ]  # fmt: skip
     if one_variant:
         cmd += ["--workspace-variant", str(variants[0])]
-    run(cmd + (["--resume"] if path.exists() else []), out / "logs" / "human.log")
+    if agent_agnostic:
+        cmd += ["--agent-agnostic"]
+    run(cmd + (["--resume"] if path.exists() else []), out / "logs" / f"{path.name}.log")
     return path
 
 
 def prompt_set(
-    out: Path, human: Path, tier: str, variant: int, tasks: tuple[str, ...], per_task: int
-) -> Path:
+    out: Path, human: Path, tier: str, variant: int, tasks: tuple[str, ...], per_task: int,
+    folder_name: str = "prompts",
+) -> Path:  # fmt: skip
     """A prompt set (``lerobot_vip.prompts``) of ``per_task`` held-out human clips per task, for one tier
-    and variant (in-workspace clips filmed in that variant; in-the-wild clips have no variant)."""
+    and variant (in-workspace clips filmed in that variant; in-the-wild clips have no variant), under
+    ``out/folder_name``."""
     from lerobot_vip.envs.tabletop.tasks import TASKS
     from lerobot_vip.human_video_dataset import load_human_videos
 
-    folder = out / "prompts"
+    folder = out / folder_name
     index = folder / f"{tier}_v{variant}.json"
     if index.exists():
         return index
@@ -132,15 +148,17 @@ def module_stage(path: Path, module: str, args: list[str], log: Path) -> Path:
     return path
 
 
-def encoders(out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[str, ...]) -> Path:
-    """train_encoder on the human train split only (the paper's setting): ``s<seed>/encoders``."""
+def encoders(
+    out: Path, human: Path, seed: int, epochs: int, extra_args: tuple[str, ...], name: str = "encoders"
+) -> Path:
+    """train_encoder on the human train split only (the paper's setting): ``s<seed>/<name>``."""
     args = ["--dataset", str(human), "--epochs", str(epochs), "--seed", str(seed), "--threads", "2", "--no-progress",
             *extra_args]  # fmt: skip
     return module_stage(
-        out / f"s{seed}" / "encoders",
+        out / f"s{seed}" / name,
         "lerobot_vip.encoders.train_encoder",
         args,
-        out / "logs" / f"encoder_s{seed}.log",
+        out / "logs" / f"{name}_s{seed}.log",
     )
 
 
@@ -160,9 +178,10 @@ def dvd_with_robot_demos(
 
 def lerobot_dataset(
     path: Path, log: Path, variant: int, episodes: int, image_size: int, behaviour: str = "random",
-    encoder: Path | None = None, seed: int = 0,
+    encoder: Path | None = None, seed: int = 0, agent_agnostic: bool = False,
 ) -> Path:  # fmt: skip
-    """build_play_dataset: random play (no labels) or a scripted expert; its own staging resumes a kill."""
+    """build_play_dataset: random play (no labels) or a scripted expert; its own staging resumes a kill.
+    ``agent_agnostic``: the camera without the robot (a retrieval library of that variant, never trained on)."""
     if (path / "meta" / "info.json").exists():
         print(f"reusing {path}")
         return path
@@ -173,7 +192,24 @@ def lerobot_dataset(
     ]  # fmt: skip
     if encoder is not None:
         cmd += ["--encoder", str(encoder)]
+    if agent_agnostic:
+        cmd += ["--agent-agnostic"]
     run(cmd, log)
+    return path
+
+
+def rekeyed_checkpoint(path: Path, policy: Path, keys_dataset: Path, encoder: Path, log: Path) -> Path:
+    """``lerobot_vip.rekey_library``: the key/value ``policy`` with the keys of ``keys_dataset``; reused once
+    complete (its vip_rekey.json is written last), an unfinished copy set aside."""
+    from lerobot_vip.rekey_library import REKEY_FILE
+
+    if (path / REKEY_FILE).exists():
+        print(f"reusing {path}")
+        return path
+    if path.exists():
+        set_aside(path)
+    run([sys.executable, "-m", "lerobot_vip.rekey_library", "--policy", str(policy), "--keys-dataset",
+         str(keys_dataset), "--encoder", str(encoder), "--out", str(path)], log)  # fmt: skip
     return path
 
 
