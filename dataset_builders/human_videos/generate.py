@@ -66,6 +66,8 @@ class ClipRequest:
     # render without the hand and forearm (the agent-agnostic variant, lerobot_vip.agent_agnostic); the clip
     # simulates exactly as without, so the flag changes its pixels only
     agent_agnostic: bool = False
+    # camera framing of wild clips (scene.FRAMINGS): "close" or "robot_scale" (also robot-sized objects)
+    framing: str = "close"
 
 
 @dataclass
@@ -332,7 +334,7 @@ def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
         action.update(
             depth=round(float(rng.uniform(*p["depth"])), 4), direction=[round(float(v), 4) for v in direction]
         )
-    camera = frame_camera(rng, style, azimuth, center, extent)
+    camera = frame_camera(rng, style, azimuth, center, extent, request.framing)
     distractors = _place_distractors(rng, int(rng.integers(1, 5)), target, away, avoid, pool.hue_bins, extent)
     scenery = sample_scenery(rng, style, pool.hue_bins)
     look = sample_hand_look(rng, style["hand_look"], style["sleeve"])

@@ -60,19 +60,29 @@ def camera_azimuth(rng: np.random.Generator, style: dict, world_yaw: float) -> f
     return world_yaw + np.deg2rad(rng.uniform(lo, hi))
 
 
+FRAMINGS = ("close", "robot_scale")
+
+
 def frame_camera(
-    rng: np.random.Generator, style: dict, azimuth: float, center: np.ndarray, extent: float
-) -> CameraSpec:
+    rng: np.random.Generator, style: dict, azimuth: float, center: np.ndarray, extent: float,
+    framing: str = "close",
+) -> CameraSpec:  # fmt: skip
     """A camera at the style's elevation whose view fits a region of size ``extent`` (m) around ``center``.
 
-    The region fills 40-75 % of the frame height, so objects and their state changes stay large in frame;
-    the camera stays at least 32 cm away so a hand between it and the object does not fill the image.
+    ``framing="close"`` (the default): the region fills 40-75 % of the frame height, so objects and their state
+    changes stay large in frame; the camera stays at least 32 cm away so a hand between it and the object does
+    not fill the image. ``"robot_scale"`` (the bridge's item 1, a named variant): half the clips, drawn at
+    random, frame the region at 12-40 % of the frame height from up to 2.5 m, so objects also appear at the
+    pixel sizes they have in the TableTop camera (a mug of ~8 px in 96); the other half as ``close``.
     """
+    if framing not in FRAMINGS:
+        raise ValueError(f"framing={framing!r}: choose one of {FRAMINGS}")
     lo, hi = styles.ELEVATION_BINS[style["elevation_bin"]]
     elevation = np.deg2rad(rng.uniform(lo, hi))
     fovy = float(rng.uniform(38.0, 60.0))
-    frac = rng.uniform(0.4, 0.75)
-    dist = float(np.clip(extent / (frac * 2 * np.tan(np.deg2rad(fovy) / 2)), 0.32, 1.2))
+    wide = framing == "robot_scale" and rng.uniform() < 0.5
+    frac = rng.uniform(0.12, 0.4) if wide else rng.uniform(0.4, 0.75)
+    dist = float(np.clip(extent / (frac * 2 * np.tan(np.deg2rad(fovy) / 2)), 0.32, 2.5 if wide else 1.2))
     target = np.asarray(center, float) + rng.normal(0, 0.06 * extent, 3) * [1, 1, 0.5]
     offset = np.array(
         [np.sin(azimuth) * np.cos(elevation), -np.cos(azimuth) * np.cos(elevation), np.sin(elevation)]

@@ -2,6 +2,7 @@
 
     python -m eval.bridge.agent_agnostic --seeds 0 1 --variants 1 2 3 4
     python -m eval.bridge.agent_agnostic --merge   # -> docs/results/translation_precision_agent_agnostic.json
+    python -m eval.bridge.agent_agnostic --framing robot_scale ...  # + training clips framed at the robot's scale
 
 A named variant (``agent_agnostic``), reported beside the paper's setting, never in its place. Everything but
 the pixels is the paper setting of docs/results/translation_precision.json: the e5 recipe (conv3d on
@@ -31,55 +32,64 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 torch.set_num_threads(1)
 
-from eval.bridge.camera_before_after import CACHE, load_items, train_e5_recipe
+from eval.bridge.camera_before_after import CACHE, train_e5_recipe
 from eval.bridge.temporal_focus import encoder_dir, merge, paper_setting_prompts, print_table
 from eval.translation_precision import (
-    PromptVideos,
     build_play_library,
     evaluate,
     library_separability,
     load_similarities,
 )
-from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 
-SETTING = "agent_agnostic"
-RUNS = Path("outputs/exp/agent_agnostic")
-RESULTS = Path("docs/results/translation_precision_agent_agnostic.json")
 SIMILARITIES = ("vip", "dvd")
 
 
-def agent_agnostic_encoder(seed: int) -> Path:
+@dataclass(frozen=True)
+class Variant:
+    """One named setting of this experiment: its training clips, and where its runs and results go."""
+
+    setting: str
+    cache_suffix: str  # of the training and validation clip caches (cache_human_clips)
+    runs: Path
+    results: Path
+
+
+VARIANTS = {
+    "close": Variant(
+        "agent_agnostic", "_aa", Path("outputs/exp/agent_agnostic"),
+        Path("docs/results/translation_precision_agent_agnostic.json"),
+    ),
+    # + the bridge's item 1: half the training clips framed wide, objects at the robot camera's pixel sizes
+    # (cache_human_clips --robot-scale; the prompts stay the held-out close-up wild clips)
+    "robot_scale": Variant(
+        "agent_agnostic+robot_scale", "_rs_aa", Path("outputs/exp/agent_agnostic_robot_scale"),
+        Path("docs/results/translation_precision_agent_agnostic_robot_scale.json"),
+    ),
+}  # fmt: skip
+SETTING = VARIANTS["close"].setting
+RUNS, RESULTS = VARIANTS["close"].runs, VARIANTS["close"].results
+
+
+def agent_agnostic_encoder(seed: int, variant: Variant = VARIANTS["close"]) -> Path:
     """The e5 recipe trained on the agent-agnostic human clips (no hand in any frame)."""
     return train_e5_recipe(
-        RUNS / f"enc_e5_aa_s{seed}",
-        [f"{CACHE}/train_n100_s0_aa.npz"],
-        f"{CACHE}/validation_n12_s300000_aa.npz",
+        variant.runs / f"enc_e5_aa_s{seed}",
+        [f"{CACHE}/train_n100_s0{variant.cache_suffix}.npz"],
+        f"{CACHE}/validation_n12_s300000{variant.cache_suffix}.npz",
         seed,
-        tag=SETTING,
+        tag=variant.setting,
     )
 
 
-def agent_agnostic_prompts(variant: int) -> tuple[PromptVideos, PromptVideos]:
-    """The paper setting's prompts (``temporal_focus.paper_setting_prompts``), rendered without the hand."""
-
-    def prompts(path: str, tier: str) -> PromptVideos:
-        items = load_items(path)
-        return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], tier)
-
-    return (
-        prompts(f"{CACHE}/prompts_wild_n10_s500000_aa.npz", "wild"),
-        prompts(f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}_aa.npz", "workspace"),
-    )
-
-
-def run(seed: int, variant: int, episodes: int) -> Path:
-    path = RUNS / f"e5_s{seed}_v{variant}.json"
+def run(seed: int, variant: int, episodes: int, named: Variant = VARIANTS["close"]) -> Path:
+    path = named.runs / f"e5_s{seed}_v{variant}.json"
     if path.is_file():
         print(f"{path} exists: skipped", flush=True)
         return path
@@ -87,7 +97,7 @@ def run(seed: int, variant: int, episodes: int) -> Path:
     results, self_knn = {}, {}
     for setting, enc, prompts, aa in (
         ("paper", encoder_dir(seed), paper_setting_prompts(variant), False),
-        (SETTING, agent_agnostic_encoder(seed), agent_agnostic_prompts(variant), True),
+        (named.setting, agent_agnostic_encoder(seed, named), paper_setting_prompts(variant, "_aa"), True),
     ):
         sims = load_similarities(enc, list(SIMILARITIES))
         library = build_play_library(variant, episodes, 0, (96, 96), agent_agnostic=aa)
@@ -96,7 +106,7 @@ def run(seed: int, variant: int, episodes: int) -> Path:
             results[f"{setting}/{sim}"] = cells
         self_knn[setting] = library_separability(sims[0].embed(library.videos), library.successes)
         print(f"[s{seed} v{variant}] {setting} done ({time.time() - start:.0f} s)", flush=True)
-    RUNS.mkdir(parents=True, exist_ok=True)
+    named.runs.mkdir(parents=True, exist_ok=True)
     record = {
         "seed": seed,
         "variant": variant,
@@ -108,29 +118,35 @@ def run(seed: int, variant: int, episodes: int) -> Path:
     return path
 
 
-def merge_runs(argv: list[str] | None) -> dict:
+def merge_runs(argv: list[str] | None, named: Variant = VARIANTS["close"]) -> dict:
     """The runs -> cells in translation_precision.json's layout (``setting`` paper or agent_agnostic), with
     the self-kNN precision of each setting's library per run."""
     out = merge(
         argv,
-        runs=RUNS,
-        results=RESULTS,
+        runs=named.runs,
+        results=named.results,
         setting_of=lambda sim: sim.split("/")[0],
         description="Agent-agnostic video (issue 10, item 3; a named variant): translation precision at k = 1% "
         "(top-10 of 1000 random-play episodes, seeds 0-999) with the manipulator removed from every frame in "
         "both domains (human clips for training, prompts, robot library), beside the paper setting measured in "
         "the same runs; e5 recipe, wild human clips only; mean over encoder training seeds. self_knn: per run, "
         "setting and task, the share of a positive's 10 nearest other library episodes that are positive, and "
-        "the library's mean pairwise cosine, under that setting's ViP embedding.",
+        "the library's mean pairwise cosine, under that setting's ViP embedding."
+        + (
+            " Setting agent_agnostic+robot_scale: the same, with half the human training clips framed wide "
+            "(objects at 12-40% of the frame height, the TableTop camera's pixel sizes; the prompts unchanged)."
+            if named is VARIANTS["robot_scale"]
+            else ""
+        ),
         module="eval.bridge.agent_agnostic",
     )
     for cell in out["cells"]:
         cell["similarity"] = cell["similarity"].split("/")[1]
     out["self_knn"] = {
         f"s{r['seed']}_v{r['variant']}": r["self_knn"]
-        for r in (json.loads(p.read_text()) for p in sorted(RUNS.glob("e5_s*_v*.json")))
+        for r in (json.loads(p.read_text()) for p in sorted(named.runs.glob("e5_s*_v*.json")))
     }
-    RESULTS.write_text(json.dumps(out, indent=1))
+    named.results.write_text(json.dumps(out, indent=1))
     return out
 
 
@@ -141,14 +157,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--variants", type=int, nargs="+", default=[1, 2, 3, 4])
     parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--merge", action="store_true", help="only merge the runs into " + str(RESULTS))
+    parser.add_argument(
+        "--framing", choices=sorted(VARIANTS), default="close", help="the training clips' camera framing"
+    )
+    parser.add_argument("--merge", action="store_true", help="only merge the runs into the results file")
     args = parser.parse_args(argv)
+    named = VARIANTS[args.framing]
     if not args.merge:
         for seed in args.seeds:
             for variant in args.variants:
-                run(seed, variant, args.episodes)
-    out = merge_runs(argv)
-    for setting in ("paper", SETTING):
+                run(seed, variant, args.episodes, named)
+    out = merge_runs(argv, named)
+    for setting in ("paper", named.setting):
         print(f"\n{setting}")
         print_table({"cells": [c for c in out["cells"] if c["setting"] == setting]})
 

@@ -14,7 +14,9 @@ from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 
 split, per_class, seed0 = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 agent_agnostic = "--agent-agnostic" in sys.argv[4:]
-out = f"outputs/human_cache/{split}_n{per_class}_s{seed0}{'_aa' if agent_agnostic else ''}.npz"
+framing = "robot_scale" if "--robot-scale" in sys.argv[4:] else "close"
+suffix = ("_rs" if framing == "robot_scale" else "") + ("_aa" if agent_agnostic else "")
+out = f"outputs/human_cache/{split}_n{per_class}_s{seed0}{suffix}.npz"
 frames, labels, names, tasks = [], [], [], []
 t = time.time()
 classes = list(CLASS_SPECS)
