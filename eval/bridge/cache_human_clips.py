@@ -36,6 +36,7 @@ for j, (name, task) in enumerate(jobs):
                     split=split,
                     robot_task=task,
                     agent_agnostic=agent_agnostic,
+                    framing=framing,
                 )
             )
         except Exception as e:  # noqa
