@@ -2,7 +2,7 @@
 
 - ``smoke``: the plumbing in a few minutes (CI): every stage and cheap row runs for real on tiny data; its
   success rates mean nothing.
-- ``demo``: what ``make demo`` runs (about 20-30 min on 2 CPU cores): variant 1, one training seed, every
+- ``demo``: what ``make demo`` runs (about 30-35 min on 2 CPU cores): variant 1, one training seed, every
   row but the ones that need extra policy trainings (Diffusion, per-task experts, the cosine encoder).
 - ``full``: the paper's protocol: variants 1-4, 3 held-out prompts per task and tier, 50 episodes per cell,
   2 training seeds, every row, the held-out tasks as a second table, the k ablation. Hours: it resumes.
