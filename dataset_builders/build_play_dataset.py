@@ -93,7 +93,7 @@ def _generate(job: tuple[int, int, str]) -> int:
 def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
     staging.mkdir(parents=True, exist_ok=True)
     build_args = {k: getattr(args, k) for k in ("variant", "episodes", "seed", "image_size", "behaviour")}
-    if args.agent_agnostic:
+    if getattr(args, "agent_agnostic", False):
         build_args["agent_agnostic"] = True
     args_file = staging / STAGING_ARGS
     if args_file.exists():
@@ -113,7 +113,7 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
         print(f"resuming: {len(done)} of {args.episodes} episodes already staged in {staging}")
     if not todo:
         return
-    initargs = (args.variant, args.image_size, args.behaviour, args.agent_agnostic)
+    initargs = (args.variant, args.image_size, args.behaviour, getattr(args, "agent_agnostic", False))
     start = time.perf_counter()
     if args.workers <= 1:
         _init_worker(*initargs)
@@ -247,7 +247,7 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
         "behaviour": args.behaviour,
         # True: the camera frames leave the robot out (a retrieval library of the agent-agnostic variant, which
         # no policy can act on; lerobot_vip.rekey_library puts its keys into a trained key/value checkpoint)
-        "agent_agnostic": bool(args.agent_agnostic),
+        "agent_agnostic": bool(getattr(args, "agent_agnostic", False)),
         "seeds": [args.seed, args.seed + args.episodes - 1],
         "base_rates": {
             task: float(np.mean([o["success"][task] for o in outcomes])) for task in outcomes[0]["success"]
