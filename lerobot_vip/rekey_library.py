@@ -104,6 +104,11 @@ def rekey_checkpoint(
     state_file = policy / step["state_file"]
     state = load_file(state_file)
 
+    if not (keys_dataset / "meta" / "info.json").is_file():
+        raise FileNotFoundError(
+            f"--keys-dataset '{keys_dataset}' is not a LeRobotDataset root (no meta/info.json): build it with "
+            "python -m dataset_builders.build_play_dataset --agent-agnostic --encoder ENC (the training data's seeds)."
+        )
     record = read_embedding_record(keys_dataset)
     if record is None:
         raise ValueError(
