@@ -18,6 +18,8 @@ same seeds with ``--agent-agnostic --encoder ...``. The new checkpoint is a copy
 - the saved FAISS index and the DVD features dropped (both were computed from the old keys / frames; the index
   is rebuilt when loaded, ``similarity=dvd`` needs a retraining with ``--policy.dvd_path``);
 - ``--encoder`` bundled as its ``video_encoder/`` and set as ``encoder_path`` (prompts are encoded with it);
+  its dimension may differ from the old keys' (``embedding_dim``, the feature's shape and the normaliser's
+  statistics follow it), e.g. the benchmark's cosine row re-keys by the 256-d backbone features;
 - ``vip_rekey.json``: where the policy, the keys and the encoder came from.
 
 The paper's design conditions the policy on the keys themselves (keys = values = f_theta(x^r)): re-keying it
@@ -68,8 +70,8 @@ def _replace_embedding_stats(preprocessor: dict, out: Path, keys_dataset: Path) 
         state = load_file(out / step["state_file"])
         for name, value in stats.items():
             key = f"{OBS_VIDEO_EMBEDDING}.{name}"
-            if key in state:
-                state[key] = torch.tensor(value, dtype=state[key].dtype).reshape(state[key].shape)
+            if key in state:  # (D,) each; D is the new keys' dimension, which may differ from the old
+                state[key] = torch.tensor(value, dtype=state[key].dtype).reshape(-1).contiguous()
         save_file(state, out / step["state_file"])
 
 
@@ -115,7 +117,8 @@ def rekey_checkpoint(
             f"'{keys_dataset}' has no meta/vip_embedding.json: embed it with dataset_builders.build_play_dataset "
             "--encoder or dataset_builders.embed_dataset, so the keys' encoder is known."
         )
-    new_encoder = load_video_encoder(str(encoder), expected_dim=int(config["embedding_dim"]))
+    # the key/value policy never reads its keys, so they may have another dimension than the old ones
+    new_encoder = load_video_encoder(str(encoder))
     check_encoder(
         record["encoder"]["fingerprint"], new_encoder, str(encoder), f"the keys dataset '{keys_dataset}'"
     )
@@ -144,11 +147,16 @@ def rekey_checkpoint(
     save_file(new_state, out / step["state_file"])
     _replace_embedding_stats(preprocessor, out, keys_dataset)
     step_config = step.setdefault("config", {})
+    dim = int(new_encoder.embedding_dim)
     step_config.update(encoder_path=str(encoder), dvd_path=None)
+    if step_config.get("embedding_dim"):
+        step_config["embedding_dim"] = dim
     if step_config.get("similarity") == "dvd":
         step_config["similarity"] = "cosine"
     (out / PREPROCESSOR_FILE).write_text(json.dumps(preprocessor, indent=4))
-    config.update(encoder_path=str(encoder), dvd_path=None)
+    config.update(encoder_path=str(encoder), dvd_path=None, embedding_dim=dim)
+    if OBS_VIDEO_EMBEDDING in config.get("input_features", {}):
+        config["input_features"][OBS_VIDEO_EMBEDDING]["shape"] = [dim]
     if config.get("similarity") == "dvd":
         config["similarity"] = "cosine"
     (out / "config.json").write_text(json.dumps(config, indent=4))

@@ -90,13 +90,25 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
         load_results(tmp_path / "results.json")
 
 
+def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_own_count():
+    full = SIZES["full"]
+    assert full.runs_at("vip", 1) and full.runs_at("k_ablation", 0) and not full.runs_at("k_ablation", 1)
+    assert not full.runs_at("diffusion_play", 1) and full.runs_at("act_play", 1)
+    assert (
+        full.unprompted_episodes == full.episodes * full.prompts_per_task
+    )  # a cell weighs the same either way
+    # every (row, variant, task, tier) cell pooled over prompts and seeds is >= 50 episodes
+    assert full.episodes * full.prompts_per_task * len(full.seeds) >= 50
+    assert SIZES["demo"].unprompted_episodes == SIZES["demo"].episodes  # unset: the same as a prompted cell
+
+
 def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     """Human videos -> encoders -> play data -> lerobot-train -> rollouts -> REPORT.md on the smoke size cut
     to one tier and the ViP rows (CI's `make benchmark-smoke` runs every row); then a killed cell (its file
     removed) is the only one measured again."""
     from eval.benchmark.__main__ import run_benchmark
 
-    size = dataclasses.replace(SIZES["smoke"], tiers=("wild",), held_out_tasks=())
+    size = dataclasses.replace(SIZES["smoke"], tiers=("wild",), held_out_tasks=(), control_episodes=2)
     rows = (
         "random_play",
         "vip",
@@ -104,6 +116,7 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "human_video_as_input",
         "vip_oracle",
         "vip_agent_agnostic",
+        "vip_cosine",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -140,6 +153,15 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         0.0 <= c["translation_precision"] <= 1.0 for c in agnostic
     )
     assert "agent-agnostic" in report.read_text()
+    # the cosine row: the same key/value policy re-keyed by the backbone's features, no training of its own
+    cosine = out / "s0" / "v1" / "vip_cosine"
+    assert (cosine / "model.safetensors").read_bytes() == weights.read_bytes()
+    assert not (out / "s0" / "v1" / "train_vip_cosine").exists()
+    assert json.loads((cosine / "config.json").read_text())["encoder_path"].endswith("backbone_cosine")
+    assert len([c for c in results["cells"] if c["row"] == "vip_cosine"]) == len(size.tasks)
+    # a prompted cell is `episodes` episodes per prompt, an unprompted one `control_episodes`
+    assert {c["episodes"] for c in ours} == {1}
+    assert {c["episodes"] for c in results["cells"] if c["row"] in ("vip_oracle", "random_play")} == {2}
 
     cells = sorted((out / "cells").rglob("*.json"))
     stamps = {p: p.stat().st_mtime_ns for p in cells}

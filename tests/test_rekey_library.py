@@ -68,6 +68,31 @@ def test_rekeyed_checkpoint_retrieves_by_the_new_keys_and_acts_as_before(setup, 
     new.close()
 
 
+def test_keys_of_another_dimension_are_taken_the_policy_never_reads_them(setup, prompt_dir):
+    """The cosine row of the benchmark re-keys by the backbone's 256-d features: a key dimension other than the
+    trained one changes the config and the retrieval step, not the weights."""
+    from eval.rollouts import SavedPolicy
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    root = setup["root"]
+    wide = PixelStatsEncoder(
+        PixelStatsEncoderConfig(embedding_dim=EMBED_DIM + 4, num_frames=4, image_size=16, grid_size=2)
+    )
+    wide_dir = wide.save_pretrained(root / "wide_encoder")
+    keys = embed_dataset(
+        setup["plain"], wide, "observation.image", root / "wide_keys", encoder_source=str(wide_dir)
+    )
+    new_dir = rekey_checkpoint(setup["checkpoint"], keys.root, wide_dir, root / "rekeyed_wide")
+    config = json.loads((new_dir / "config.json").read_text())
+    assert config["embedding_dim"] == EMBED_DIM + 4
+    assert config["input_features"][OBS_VIDEO_EMBEDDING]["shape"] == [EMBED_DIM + 4]
+    new = SavedPolicy(new_dir)
+    assert new.retrieval.library.embeddings.shape[1] == EMBED_DIM + 4
+    rows = new.retrieval.retrieve_rows(prompt_dir / "right.npy")
+    assert len(rows) >= 1 and "observation.episode_value" in new.retrieval.conditioning_for_rows(rows)
+    new.close()
+
+
 def test_rekey_refuses_what_would_break_the_policy(setup, dataset_builder, pixel_encoder, encoder_dir):
     root, checkpoint = setup["root"], setup["checkpoint"]
     with pytest.raises(FileExistsError, match="already exists"):

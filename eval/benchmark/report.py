@@ -111,7 +111,8 @@ def build_report(results: dict, out: Path) -> str:
         f"`python -m eval.benchmark.report {out}`.",
         "",
         f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
-        f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed); training seeds "
+        f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed), "
+        f"{size.get('control_episodes') or size['episodes']} per unprompted (row, variant, task, seed); training seeds "
         f"{size['seeds']}; play library {size['play_episodes']} random-play episodes per variant; ViP "
         f"{size['train_steps']} steps, batch {size['batch_size']}, recipe "
         f"{' '.join(size.get('vip_args') or []) or 'the defaults (key/value design: the policy on the trajectories of the retrieved episodes, their mean, the clock)'}. Every row of a (variant, task) runs on the same "

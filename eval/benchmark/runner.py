@@ -9,8 +9,10 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 | vip_oracle           | ViP (Oracle, k): the mean of k library episodes that do the task (evaluation-only  |
 |                      | labels); what retrieval hands over at translation precision 1                      |
 | human_video_as_input | the prompt's own embedding e^h, no translation (``--policy.similarity=none``)      |
-| vip_cosine           | ViP (cosine in representation space): encoder, library and policy on the human     |
-|                      | action classifier's backbone features (``backbone_cosine``), no SupCon             |
+| vip_cosine           | ViP (cosine in representation space): retrieval on the human action classifier's   |
+|                      | backbone features (``backbone_cosine``), no SupCon; with the key/value design the   |
+|                      | vip checkpoint re-keyed by those features (the policy is the same), else its own    |
+|                      | training                                                                            |
 | vip_dvd              | ViP (DVD similarity): the DVD-style pair discriminator ranks the library           |
 | vip                  | ViP (ours): SupCon f_theta, cosine k-NN over the library, the policy of the default  |
 |                      | design (key/value: conditioned on the retrieved episodes' own robot trajectories)   |
@@ -22,7 +24,8 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | the human clips without the hand, prompts without the hand, library keys from the     |
 |                      | same play episodes rendered without the robot; the vip checkpoint itself, re-keyed    |
 |                      | (lerobot_vip.rekey_library: the key/value policy never reads its keys)                |
-| k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts (cells vip_k<k>)     |
+| k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts, the paper's tasks   |
+|                      | (cells vip_k<k>)                                                                    |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
 |                      | the task (the lower reference)                                                     |
 | vip_dvd_seen_demos / vip_dvd_unseen_demos | the paper's Table I (NOT zero-shot): ViP ranked by a DVD
@@ -53,9 +56,10 @@ from eval.policy_ceiling import condition_rows, library_outcomes
 from eval.rollouts import SavedPolicy
 
 EVAL_SEED = 1_000_000
-# rows measured on the ViP checkpoint trained on the play data, and every row that needs that play data
+# rows measured on the ViP checkpoint trained on the play data (vip_cosine and vip_agent_agnostic on it with
+# other retrieval keys when it is key/value), and every row that needs that play data
 ON_VIP_CHECKPOINT = (
-    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", *TABLE_I_ROWS
+    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", "vip_cosine", *TABLE_I_ROWS
 )  # fmt: skip
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 # rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
@@ -88,6 +92,10 @@ class Benchmark:
 
     def wants(self, row: str) -> bool:
         return row in self.rows
+
+    def wants_at(self, row: str, seed: int) -> bool:
+        """``row`` is wanted and measured at training seed ``seed`` (the size's single-seed rows at its first)."""
+        return self.wants(row) and self.size.runs_at(row, seed)
 
     # --- the whole run ----------------------------------------------------------------------------
     def run(self) -> list[dict]:
@@ -164,19 +172,25 @@ class Benchmark:
                                         {"similarity": "dvd", "dvd_path": str(dvd_path)}, tiers=("wild",))  # fmt: skip
             if self.wants("vip"):
                 self.media(policy, variant, seed, prompts)
-            for k in size.k_ablation if self.wants("k_ablation") else ():
+            # the paper's Fig. 4: its tasks, wild prompts
+            for k in size.k_ablation if self.wants_at("k_ablation", seed) else ():
                 self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
-                                    tiers=("wild",))  # fmt: skip
+                                    tiers=("wild",), tasks=size.tasks)  # fmt: skip
             for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
                 if self.wants(row):
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
             design = policy.retrieval.design
             policy.close()
             if agent_agnostic is not None:
-                self.agent_agnostic_cells(folder, logs, checkpoint, design, variant, seed, *agent_agnostic)
+                self.rekeyed_cells("vip_agent_agnostic", folder, logs, checkpoint, design, variant, seed,
+                                   agent_agnostic[0] / "vip", agent_agnostic[1], agent_agnostic=True)  # fmt: skip
+            if self.wants("vip_cosine") and design == "key_value":
+                self.rekeyed_cells("vip_cosine", folder, logs, checkpoint, design, variant, seed,
+                                   encoders / "backbone_cosine", prompts)  # fmt: skip
         if any(self.wants(r) for r in ON_PAPER_DESIGN_CHECKPOINT):
             self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
-        if self.wants("vip_cosine"):
+        if self.wants("vip_cosine") and design != "key_value":
+            # the paper's design reads its keys: the cosine row needs its own training
             play_cosine = stages.lerobot_dataset(
                 folder / "play_cosine", logs / "play_cosine.log", variant, size.play_episodes, size.image_size,
                 encoder=encoders / "backbone_cosine",
@@ -190,11 +204,12 @@ class Benchmark:
             policy.close()
         for baseline in (size.act, size.diffusion):
             name = baseline.policy_type
-            if self.wants(f"{name}_play"):
+            if self.wants_at(f"{name}_play", seed):
                 checkpoint = self.train_baseline(folder, logs, f"{name}_play", play, seed, baseline)
                 self.unprompted_cells(f"{name}_play", SavedPolicy(checkpoint), variant, seed, self.all_tasks)
-            if self.wants(f"{name}_expert"):
-                for task in self.all_tasks:
+            experts_here = size.expert_variants is None or variant in size.expert_variants
+            if self.wants_at(f"{name}_expert", seed) and experts_here:
+                for task in size.tasks:  # the single-task upper reference of the paper's tasks
                     demos = stages.lerobot_dataset(
                         self.out / f"v{variant}" / f"expert_{task}", self.out / "logs" / f"expert_v{variant}_{task}.log",
                         variant, size.expert_episodes, size.image_size, behaviour=f"expert:{task}",
@@ -250,33 +265,32 @@ class Benchmark:
         policy.close()
 
     # --- training -----------------------------------------------------------------------------------
-    def agent_agnostic_cells(
-        self, folder: Path, logs: Path, checkpoint: Path, design: str, variant: int, seed: int, encoders: Path,
-        prompts: dict[str, Path],
+    def rekeyed_cells(
+        self, row: str, folder: Path, logs: Path, checkpoint: Path, design: str, variant: int, seed: int,
+        encoder: Path, prompts: dict[str, Path], agent_agnostic: bool = False,
     ) -> None:  # fmt: skip
-        """The named agent-agnostic variant: the play episodes of ``checkpoint``'s library rendered without the
-        robot and embedded by the encoder trained on the hand-free human clips, put into the checkpoint as its
-        retrieval keys (the key/value policy never reads them), prompted by the hand-free prompts."""
+        """A row that differs from ``vip`` in its retrieval keys only: the same play episodes embedded by
+        ``encoder`` (rendered without the robot for the agent-agnostic variant, embedded by the encoder trained
+        on the hand-free human clips) put into the trained checkpoint as its keys (the key/value policy never
+        reads them, so no retraining), prompted by ``prompts``. ``vip_cosine``: the backbone's own features,
+        cosine in representation space; ``vip_agent_agnostic``: the named variant."""
         if design != "key_value":
-            print(f"vip_agent_agnostic: skipped, the vip checkpoint uses the {design!r} design (its policy reads "
+            print(f"{row}: skipped, the vip checkpoint uses the {design!r} design (its policy reads "
                   "the keys, so they cannot be replaced without retraining)")  # fmt: skip
             return
         size = self.size
+        suffix = AGENT_AGNOSTIC if agent_agnostic else row.removeprefix("vip_")
         play = stages.lerobot_dataset(
-            folder / f"play_{AGENT_AGNOSTIC}", logs / f"play_{AGENT_AGNOSTIC}.log", variant, size.play_episodes,
-            size.image_size, encoder=encoders / "vip", agent_agnostic=True,
+            folder / f"play_{suffix}", logs / f"play_{suffix}.log", variant, size.play_episodes,
+            size.image_size, encoder=encoder, agent_agnostic=agent_agnostic,
         )  # fmt: skip
         rekeyed = stages.rekeyed_checkpoint(
-            folder / f"vip_{AGENT_AGNOSTIC}",
-            checkpoint,
-            play,
-            encoders / "vip",
-            logs / f"rekey_{AGENT_AGNOSTIC}.log",
+            folder / row, checkpoint, play, encoder, logs / f"rekey_{suffix}.log"
         )
         policy = SavedPolicy(rekeyed)
         outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
-        self.separability_cell("vip_agent_agnostic", policy, outcomes, variant, seed)
-        self.prompted_cells("vip_agent_agnostic", policy, outcomes, variant, seed, prompts, {})
+        self.separability_cell(row, policy, outcomes, variant, seed)
+        self.prompted_cells(row, policy, outcomes, variant, seed, prompts, {})
         policy.close()
 
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:
@@ -293,11 +307,12 @@ class Benchmark:
         )  # fmt: skip
 
     # --- cells --------------------------------------------------------------------------------------
-    def _base(self, row: str, variant: int, task: str, seed: int | None) -> dict:
+    def _base(self, row: str, variant: int, task: str, seed: int | None, prompted: bool = False) -> dict:
         start = eval_seed(variant, self.all_tasks.index(task))
+        episodes = self.size.episodes if prompted else self.size.unprompted_episodes
         return {
-            "row": row, "variant": variant, "task": task, "seed": seed, "episodes": self.size.episodes,
-            "eval_seeds": [start, start + self.size.episodes - 1],
+            "row": row, "variant": variant, "task": task, "seed": seed, "episodes": episodes,
+            "eval_seeds": [start, start + episodes - 1],
         }  # fmt: skip
 
     def media(self, policy: SavedPolicy, variant: int, seed: int, prompts: dict[str, Path]) -> None:
@@ -352,7 +367,7 @@ class Benchmark:
                 start = eval_seed(variant, t)
                 wins = [
                     bool(rollout(env, RandomKeypointPlay(), start + i)["is_success"])
-                    for i in range(self.size.episodes)
+                    for i in range(self.size.unprompted_episodes)
                 ]
                 env.close()
                 return {**self._base("random_play", variant, task, None), "success": float(np.mean(wins))}
@@ -361,22 +376,23 @@ class Benchmark:
 
     def prompted_cells(
         self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int, prompts: dict[str, Path],
-        overrides: dict, tiers: tuple[str, ...] | None = None,
+        overrides: dict, tiers: tuple[str, ...] | None = None, tasks: tuple[str, ...] | None = None,
     ) -> None:  # fmt: skip
         from lerobot_vip.prompts import PromptSet
 
         retrieval = policy.retrieval
         for tier in tiers or tuple(prompts):
             prompt_set = PromptSet.from_json(prompts[tier])
-            for t, task in enumerate(self.all_tasks):
+            for task in tasks or self.all_tasks:
+                t = self.all_tasks.index(task)
                 for i in range(self.size.prompts_per_task):
 
                     def measure(task=task, t=t, i=i, tier=tier, prompt_set=prompt_set) -> dict:
                         video = prompt_set.video_for(task, i)
                         s = {**retrieval.settings(), **overrides}
                         if s["similarity"] == "none" and retrieval.design != "paper":
-                            return {**self._base(row, variant, task, seed), "tier": tier, "prompt": i, "success": None,
-                                    "reason": f"the prompt's own embedding cannot condition the {retrieval.design} "
+                            return {**self._base(row, variant, task, seed, prompted=True), "tier": tier,
+                                    "prompt": i, "success": None, "reason": f"the prompt's own embedding cannot condition the {retrieval.design} "
                                     "design (its policy takes a retrieved episode's value)"}  # fmt: skip
                         start = time.perf_counter()
                         if s["similarity"] == "none":
@@ -390,7 +406,7 @@ class Benchmark:
                             task, variant, self.size.episodes, eval_seed(variant, t), conditioning
                         )
                         return {
-                            **self._base(row, variant, task, seed), "tier": tier, "prompt": i,
+                            **self._base(row, variant, task, seed, prompted=True), "tier": tier, "prompt": i,
                             "prompt_video": str(Path(video).name), "success": float(np.mean(result["successes"])),
                             "translation_precision": precision, "k": k,
                             "library_size": len(retrieval.library), "library_base_rate": float(outcomes[task].mean()),
@@ -416,7 +432,7 @@ class Benchmark:
                 rng = np.random.default_rng(seed)
                 try:  # one conditioning draw per episode: success varies a lot between draws
                     draws = condition_rows(
-                        condition, task, outcomes[task], k, self.size.episodes, rng, "play"
+                        condition, task, outcomes[task], k, self.size.unprompted_episodes, rng, "play"
                     )
                 except (
                     ConditionError
@@ -439,10 +455,11 @@ class Benchmark:
             t = self.all_tasks.index(task)
 
             def measure(task=task, t=t) -> dict:
-                result = policy.rollout(task, variant, self.size.episodes, eval_seed(variant, t))
+                episodes = self.size.unprompted_episodes
+                result = policy.rollout(task, variant, episodes, eval_seed(variant, t))
                 return {
                     **self._base(row, variant, task, seed), "success": float(np.mean(result["successes"])),
-                    "episode_seconds": result["seconds"] / self.size.episodes, "policy_type": policy.config.type,
+                    "episode_seconds": result["seconds"] / episodes, "policy_type": policy.config.type,
                 }  # fmt: skip
 
             self._report(self.store.get_or_run(cell_id(row, variant, task, seed), measure))

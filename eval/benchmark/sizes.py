@@ -4,8 +4,12 @@
   success rates mean nothing.
 - ``demo``: what ``make demo`` runs (about 30-35 min on 2 CPU cores): variant 1, one training seed, every
   row but the ones that need extra policy trainings (Diffusion, per-task experts, the cosine encoder).
-- ``full``: the paper's protocol: variants 1-4, 3 held-out prompts per task and tier, 50 episodes per cell,
-  2 training seeds, every row, the held-out tasks as a second table, the k ablation. Hours: it resumes.
+- ``full``: the paper's protocol: variants 1-4, 3 held-out prompts per task and tier, 2 training seeds, every
+  row, the held-out tasks as a second table, the k ablation; every (row, variant, task, tier) cell pooled over
+  its prompts and seeds is >= 50 episodes (9 per prompt, 27 per unprompted cell, times 2 seeds). The rows
+  whose cost is one more training per seed (Diffusion on play, the per-task experts) and the k ablation run
+  at the first seed, the experts in variant 1. About 11 h on 2 CPU cores (estimated from the demo's measured
+  stage times): it resumes cell by cell.
 """
 
 from __future__ import annotations
@@ -79,7 +83,7 @@ class BenchmarkSize:
     held_out_tasks: tuple[str, ...]
     tiers: tuple[str, ...]
     prompts_per_task: int
-    episodes: int  # per (row, variant, task, prompt, seed) cell
+    episodes: int  # per prompted (row, variant, task, tier, prompt, seed) cell
     seeds: tuple[int, ...]
     human_clips_per_class: int
     encoder_epochs: int
@@ -95,12 +99,26 @@ class BenchmarkSize:
     act: LeRobotBaseline
     diffusion: LeRobotBaseline
     notes: tuple[str, ...] = field(default=())
+    # per unprompted cell (random play, the Oracle and Random controls, ACT / Diffusion, the experts); None:
+    # ``episodes``. Set to episodes x prompts_per_task so a prompted and an unprompted cell weigh the same.
+    control_episodes: int | None = None
+    # rows measured at the first training seed only (their cost is a training per seed, or many cells)
+    single_seed_rows: tuple[str, ...] = field(default=())
+    expert_variants: tuple[int, ...] | None = None  # where the per-task expert rows run; None: every variant
     vip_args: tuple[str, ...] = field(
         default=()
     )  # extra lerobot-train flags of every ViP training (a recipe)
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def unprompted_episodes(self) -> int:
+        return self.control_episodes or self.episodes
+
+    def runs_at(self, row: str, seed: int) -> bool:
+        """Whether ``row`` is measured at training seed ``seed`` (single-seed rows at the first seed only)."""
+        return row not in self.single_seed_rows or seed == self.seeds[0]
 
 
 ALL_ROWS: tuple[str, ...] = (
@@ -188,21 +206,28 @@ SIZES: dict[str, BenchmarkSize] = {
         held_out_tasks=HELD_OUT_TASKS,
         tiers=("wild", "workspace"),
         prompts_per_task=3,
-        episodes=50,
+        episodes=9,
+        control_episodes=27,
         seeds=(0, 1),
         human_clips_per_class=60,
         encoder_epochs=10,
         encoder_args=(),
         play_episodes=1000,
         image_size=96,
-        train_steps=8000,
+        train_steps=4000,
         batch_size=32,
         rows=ALL_ROWS,
         k_ablation=("1", "0.1%", "0.5%", "1%", "2%", "5%", "10%"),
         expert_episodes=50,
         robot_demos_per_task=50,
-        act=act_baseline(steps=4000),
-        diffusion=diffusion_baseline(steps=4000),
+        act=act_baseline(steps=2000),
+        diffusion=diffusion_baseline(steps=2000),
+        single_seed_rows=("k_ablation", "diffusion_play", "act_expert", "diffusion_expert"),
+        expert_variants=(1,),
+        notes=(
+            "the k ablation, Diffusion on play and the per-task experts at the first training seed only; the "
+            "experts in variant 1 on the paper's three tasks",
+        ),
     ),
 }
 
