@@ -153,6 +153,13 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         0.0 <= c["translation_precision"] <= 1.0 for c in agnostic
     )
     assert "agent-agnostic" in report.read_text()
+    # every stage's wall time is kept and the report says where the time went
+    kinds = {s["kind"] for s in results["stage_seconds"]}
+    assert {"train ViP", "build play dataset", "train encoders", "re-key a checkpoint"} <= kinds
+    assert (
+        all(s["seconds"] > 0 for s in results["stage_seconds"])
+        and "Where the time went" in report.read_text()
+    )
     # the cosine row: the same key/value policy re-keyed by the backbone's features, no training of its own
     cosine = out / "s0" / "v1" / "vip_cosine"
     assert (cosine / "model.safetensors").read_bytes() == weights.read_bytes()

@@ -20,6 +20,7 @@ from eval.benchmark.cells import BENCHMARK_VERSION
 from eval.benchmark.report import write_report
 from eval.benchmark.runner import Benchmark
 from eval.benchmark.sizes import ALL_ROWS, SIZES, BenchmarkSize, get_size
+from eval.benchmark.stages import stage_times
 from eval.provenance import provenance
 
 
@@ -67,6 +68,7 @@ def run_benchmark(
         "provenance": provenance("eval.benchmark", argv),
         "minutes": (time.perf_counter() - start) / 60,
         "cells": cells,
+        "stage_seconds": stage_times(out),  # what each artifact cost to make, for the report's time table
     }
     # every invocation of this --out (a resumed run is several), so the report can say what the whole run cost
     invocations = (

@@ -316,6 +316,7 @@ def build_report(results: dict, out: Path) -> str:
             prompt = np.median([c["prompt_seconds"] for c in rc]) if "prompt_seconds" in rc[0] else None
             lines.append(f"| {LABELS[row]} | {'—' if prompt is None else f'{prompt:.2f}'} | "
                          f"{np.median([c['episode_seconds'] for c in rc]):.2f} |")  # fmt: skip
+    lines += _time_per_stage(results)
     missing = [r for r in LABELS if r not in rows_run and r not in PAPER_DESIGN_CONTROLS]
     if missing:
         lines += ["", "Rows not run at this size: " + ", ".join(LABELS[r] for r in missing) + "."]
@@ -323,6 +324,25 @@ def build_report(results: dict, out: Path) -> str:
         lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run at "
                   "this size: add --rows vip_dvd_seen_demos vip_dvd_unseen_demos."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _time_per_stage(results: dict) -> list[str]:
+    """Where the run's time went: each kind of stage (its last completed run each) and the rollouts."""
+    stages = results.get("stage_seconds") or []
+    if not stages:
+        return []
+    by_kind: dict[str, list[float]] = defaultdict(list)
+    for s in stages:
+        by_kind[s["kind"]].append(s["seconds"])
+    rollout = sum(
+        c["episode_seconds"] * c["episodes"] for c in results["cells"] if c.get("episode_seconds") is not None
+    )
+    lines = ["", "Where the time went (each stage's last completed run; a resumed stage counts that run only):", "",
+             "| stage | runs | minutes | minutes per run |", "|---|---|---|---|"]  # fmt: skip
+    for kind, seconds in sorted(by_kind.items(), key=lambda kv: -sum(kv[1])):
+        lines.append(f"| {kind} | {len(seconds)} | {sum(seconds) / 60:.1f} | {np.mean(seconds) / 60:.1f} |")
+    lines.append(f"| rollouts of the measured cells | — | {rollout / 60:.1f} | — |")
+    return lines
 
 
 def _minutes(results: dict) -> str:

@@ -35,11 +35,43 @@ from pathlib import Path
 import numpy as np
 
 EXPERT_SEED = 4_000_000
+STAGE_TIME_SUFFIX = ".seconds.json"  # beside a stage's log: how long its last completed run took
+
+
+def stage_kind(log_name: str) -> str:
+    """What a stage's log is of, for the report's time table: ``train_vip_paper_design.log`` -> ``train vip``."""
+    stem = log_name.split(".")[0]
+    for prefix, kind in (
+        ("train_act_expert", "train ACT (expert)"), ("train_diffusion_expert", "train Diffusion (expert)"),
+        ("train_act", "train ACT (play)"), ("train_diffusion", "train Diffusion (play)"), ("train_vip", "train ViP"),
+        ("play", "build play dataset"), ("expert_", "build expert demos"), ("demos_", "build expert demos"),
+        ("human", "generate human videos"), ("encoders", "train encoders"), ("dvd_", "train DVD (robot demos)"),
+        ("rekey", "re-key a checkpoint"),
+    ):  # fmt: skip
+        if stem.startswith(prefix):
+            return kind
+    return stem
+
+
+def stage_times(out: Path) -> list[dict]:
+    """Every stage's last completed run under ``out/logs``: [{"stage", "kind", "seconds"}] (a resumed stage
+    counts its last invocation only)."""
+    logs = Path(out) / "logs"
+    return [
+        {
+            "stage": str(p.relative_to(logs)).removesuffix(STAGE_TIME_SUFFIX),
+            "kind": stage_kind(p.name),
+            "seconds": json.loads(p.read_text())["seconds"],
+        }
+        for p in sorted(logs.rglob(f"*{STAGE_TIME_SUFFIX}"))
+    ]
 
 
 def run(cmd: list[str], log_file: Path, quiet: bool = False) -> None:
-    """Run a CLI, teeing its output to ``log_file`` (and the terminal unless ``quiet``); fail with the log's tail."""
+    """Run a CLI, teeing its output to ``log_file`` (and the terminal unless ``quiet``); fail with the log's tail.
+    A run that completes writes its wall time beside the log (``<log>.seconds.json``)."""
     print("$ " + " ".join(cmd), flush=True)
+    start = time.perf_counter()
     env = {
         **os.environ,
         "HF_HUB_OFFLINE": "1",
@@ -58,6 +90,8 @@ def run(cmd: list[str], log_file: Path, quiet: bool = False) -> None:
     if proc.returncode != 0:
         tail = log_file.read_text(errors="replace")[-3000:]
         raise RuntimeError(f"command failed ({proc.returncode}); last lines of {log_file}:\n{tail}")
+    seconds = time.perf_counter() - start
+    log_file.with_name(log_file.name + STAGE_TIME_SUFFIX).write_text(json.dumps({"seconds": seconds}))
 
 
 def bin_path(name: str) -> str:
