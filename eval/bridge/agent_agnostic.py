@@ -53,12 +53,19 @@ SIMILARITIES = ("vip", "dvd")
 
 @dataclass(frozen=True)
 class Variant:
-    """One named setting of this experiment: its training clips, and where its runs and results go."""
+    """One named setting measured beside the paper's in the same runs: its training clips, its frames, and where
+    its runs and results go (``eval.bridge.clip_count`` defines another)."""
 
     setting: str
     cache_suffix: str  # of the training and validation clip caches (cache_human_clips)
     runs: Path
     results: Path
+    train_cache: str = "train_n100_s0"  # the training clips' cache stem (before the suffix)
+    agent_agnostic: bool = True  # prompts and library without the manipulator
+    encoder_name: str = "enc_e5_aa"  # runs/<encoder_name>_s<seed>
+    extra_args: tuple[str, ...] = ()  # train_encoder flags beside the e5 recipe's
+    description: str = ""  # the results file's description (default: the agent-agnostic one)
+    module: str = "eval.bridge.agent_agnostic"  # the command recorded in the results file
 
 
 VARIANTS = {
@@ -80,10 +87,11 @@ RUNS, RESULTS = VARIANTS["close"].runs, VARIANTS["close"].results
 def agent_agnostic_encoder(seed: int, variant: Variant = VARIANTS["close"]) -> Path:
     """The e5 recipe trained on the agent-agnostic human clips (no hand in any frame)."""
     return train_e5_recipe(
-        variant.runs / f"enc_e5_aa_s{seed}",
-        [f"{CACHE}/train_n100_s0{variant.cache_suffix}.npz"],
+        variant.runs / f"{variant.encoder_name}_s{seed}",
+        [f"{CACHE}/{variant.train_cache}{variant.cache_suffix}.npz"],
         f"{CACHE}/validation_n12_s300000{variant.cache_suffix}.npz",
         seed,
+        list(variant.extra_args),
         tag=variant.setting,
     )
 
@@ -95,10 +103,12 @@ def run(seed: int, variant: int, episodes: int, named: Variant = VARIANTS["close
         return path
     start = time.time()
     results, self_knn = {}, {}
+    hand_free = named.agent_agnostic
     for setting, enc, prompts, aa in (
         ("paper", encoder_dir(seed), paper_setting_prompts(variant), False),
-        (named.setting, agent_agnostic_encoder(seed, named), paper_setting_prompts(variant, "_aa"), True),
-    ):
+        (named.setting, agent_agnostic_encoder(seed, named), paper_setting_prompts(variant, "_aa" * hand_free),
+         hand_free),
+    ):  # fmt: skip
         sims = load_similarities(enc, list(SIMILARITIES))
         library = build_play_library(variant, episodes, 0, (96, 96), agent_agnostic=aa)
         library.name = f"env{variant}"
@@ -126,7 +136,8 @@ def merge_runs(argv: list[str] | None, named: Variant = VARIANTS["close"]) -> di
         runs=named.runs,
         results=named.results,
         setting_of=lambda sim: sim.split("/")[0],
-        description="Agent-agnostic video (issue 10, item 3; a named variant): translation precision at k = 1% "
+        description=named.description
+        or "Agent-agnostic video (issue 10, item 3; a named variant): translation precision at k = 1% "
         "(top-10 of 1000 random-play episodes, seeds 0-999) with the manipulator removed from every frame in "
         "both domains (human clips for training, prompts, robot library), beside the paper setting measured in "
         "the same runs; e5 recipe, wild human clips only; mean over encoder training seeds. self_knn: per run, "
@@ -138,7 +149,7 @@ def merge_runs(argv: list[str] | None, named: Variant = VARIANTS["close"]) -> di
             if named is VARIANTS["robot_scale"]
             else ""
         ),
-        module="eval.bridge.agent_agnostic",
+        module=named.module,
     )
     for cell in out["cells"]:
         cell["similarity"] = cell["similarity"].split("/")[1]
@@ -154,15 +165,24 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
-    parser.add_argument("--variants", type=int, nargs="+", default=[1, 2, 3, 4])
-    parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument(
         "--framing", choices=sorted(VARIANTS), default="close", help="the training clips' camera framing"
     )
+    args = sweep_arguments(parser).parse_args(argv)
+    sweep(args, argv, VARIANTS[args.framing])
+
+
+def sweep_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """--seeds (encoder training seeds), --variants, --episodes (library size), --merge."""
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--variants", type=int, nargs="+", default=[1, 2, 3, 4])
+    parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--merge", action="store_true", help="only merge the runs into the results file")
-    args = parser.parse_args(argv)
-    named = VARIANTS[args.framing]
+    return parser
+
+
+def sweep(args: argparse.Namespace, argv: list[str] | None, named: Variant) -> None:
+    """Every (seed, variant) run not yet on disk (unless ``args.merge``), merged, printed per setting."""
     if not args.merge:
         for seed in args.seeds:
             for variant in args.variants:
