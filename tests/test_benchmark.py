@@ -56,6 +56,25 @@ def _results(cells, version=BENCHMARK_VERSION):
     }
 
 
+def test_a_partial_report_shows_the_cells_so_far_and_says_it_is_unfinished(tmp_path, capsys):
+    from eval.benchmark.__main__ import main
+
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit, match="holds no benchmark run yet"):
+        main(["--size", "smoke", "--out", str(out), "--partial-report"])
+    store = CellStore(out, "smoke", SIZES["smoke"].as_dict())
+    for task in SIZES["smoke"].tasks:  # a run killed after its random-play cells
+        store.get_or_run(cell_id("random_play", 1, task), lambda t=task: {
+            "row": "random_play", "variant": 1, "task": t, "seed": None, "episodes": 1, "success": 0.0})  # fmt: skip
+    report = main(["--size", "smoke", "--out", str(out), "--partial-report"])
+    text = report.read_text()
+    assert report.name == "REPORT_PARTIAL.md" and "UNFINISHED" in text and "3 cells measured so far" in text
+    assert "| Random (random play on the evaluation seeds) | 0.0 |" in text
+    assert not (out / "results.json").exists() and not (out / "REPORT.md").exists()  # never the final files
+    with pytest.raises(BenchmarkMismatchError):  # another size's folder is not reported as this one
+        main(["--size", "demo", "--out", str(out), "--partial-report"])
+
+
 def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
     def cell(row, task, success, seed=0, **kw):
         return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,

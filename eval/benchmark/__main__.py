@@ -16,8 +16,8 @@ import shlex
 import time
 from pathlib import Path
 
-from eval.benchmark.cells import BENCHMARK_VERSION
-from eval.benchmark.report import write_report
+from eval.benchmark.cells import BENCHMARK_VERSION, CellStore
+from eval.benchmark.report import build_report, write_report
 from eval.benchmark.runner import Benchmark
 from eval.benchmark.sizes import ALL_ROWS, SIZES, BenchmarkSize, get_size
 from eval.benchmark.stages import stage_times
@@ -40,6 +40,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--seeds", type=int, nargs="+", default=None,
         help="training seeds (encoder and policies) in place of the size's own, e.g. a second demo seed: --seeds 1",
+    )  # fmt: skip
+    parser.add_argument(
+        "--partial-report", action="store_true",
+        help="measure nothing: write REPORT_PARTIAL.md (and results_partial.json) from the cells an unfinished "
+        "or running run has stored so far",
     )  # fmt: skip
     args = parser.parse_args(argv)
     try:
@@ -84,12 +89,40 @@ def run_benchmark(
     return report
 
 
+def partial_report(
+    size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None, argv: list[str] | None
+) -> Path:
+    """REPORT_PARTIAL.md from the cells stored under ``out`` so far (the same size and version required)."""
+    if not (out / "benchmark.json").is_file():
+        raise SystemExit(
+            f"'{out}' holds no benchmark run yet (no benchmark.json): start one with --out {out}."
+        )
+    cells = CellStore(out, size.name, size.as_dict()).all_cells()
+    invocations = (
+        json.loads((out / "invocations.json").read_text()) if (out / "invocations.json").exists() else []
+    )
+    results = {
+        "benchmark_version": BENCHMARK_VERSION, "size": size.name, "size_config": size.as_dict(),
+        "rows": list(rows or size.rows), "provenance": provenance("eval.benchmark", argv), "partial": True,
+        "minutes": float("nan"), "invocations": invocations, "cells": cells, "stage_seconds": stage_times(out),
+    }  # fmt: skip
+    (out / "results_partial.json").write_text(json.dumps(results, indent=1))
+    path = out / "REPORT_PARTIAL.md"
+    path.write_text(build_report(results, out))
+    print(path.read_text())
+    print(f"partial report of {len(cells)} cells: {path}")
+    return path
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
     size = dataclasses.replace(get_size(args.size), vip_args=tuple(shlex.split(args.vip_args)))
     if args.seeds:
         size = dataclasses.replace(size, seeds=tuple(args.seeds))
-    return run_benchmark(size, args.out, tuple(args.rows) if args.rows else None, argv)
+    rows = tuple(args.rows) if args.rows else None
+    if args.partial_report:
+        return partial_report(size, args.out, rows, argv)
+    return run_benchmark(size, args.out, rows, argv)
 
 
 if __name__ == "__main__":

@@ -107,8 +107,12 @@ def build_report(results: dict, out: Path) -> str:
         "",
         f"Made by `{results['provenance']['command']}` on {results['provenance']['machine']} "
         f"({', '.join(f'{k} {v}' for k, v in results['provenance']['versions'].items())}); "
-        f"{_minutes(results)}. Regenerate this file from results.json alone: "
-        f"`python -m eval.benchmark.report {out}`.",
+        f"{_minutes(results)}."
+        + (
+            ""
+            if results.get("partial")
+            else f" Regenerate this file from results.json alone: `python -m eval.benchmark.report {out}`."
+        ),
         "",
         f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
         f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed), "
@@ -319,8 +323,9 @@ def build_report(results: dict, out: Path) -> str:
     lines += _time_per_stage(results)
     missing = [r for r in LABELS if r not in rows_run and r not in PAPER_DESIGN_CONTROLS]
     if missing:
-        lines += ["", "Rows not run at this size: " + ", ".join(LABELS[r] for r in missing) + "."]
-    if not table_i:
+        not_run = "Rows not measured yet" if results.get("partial") else "Rows not run at this size"
+        lines += ["", f"{not_run}: " + ", ".join(LABELS[r] for r in missing) + "."]
+    if not table_i and not results.get("partial"):
         lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run at "
                   "this size: add --rows vip_dvd_seen_demos vip_dvd_unseen_demos."]  # fmt: skip
     return "\n".join(lines) + "\n"
@@ -346,6 +351,10 @@ def _time_per_stage(results: dict) -> list[str]:
 
 
 def _minutes(results: dict) -> str:
+    if results.get("partial"):
+        done = sum(r["minutes"] for r in results.get("invocations") or [])
+        return (f"UNFINISHED: a partial report of the {len(results['cells'])} cells measured so far "
+                f"(finished invocations: {done:.0f} min); rerun the command to go on")  # fmt: skip
     runs = results.get("invocations") or [{"minutes": results.get("minutes", float("nan"))}]
     total = sum(r["minutes"] for r in runs)
     return f"{total:.0f} min" + (f" over {len(runs)} invocations (resumed)" if len(runs) > 1 else "")
