@@ -38,6 +38,10 @@ ENCODERS = {  # setting -> (encoder folder of seed s, prompt-cache suffix, runs 
     "agent_agnostic": (
         lambda s: Path(f"outputs/exp/agent_agnostic/enc_e5_aa_s{s}"), "_aa", Path("outputs/exp/agent_agnostic")
     ),
+    "agent_agnostic+robot_scale": (
+        lambda s: Path(f"outputs/exp/agent_agnostic_robot_scale/enc_e5_aa_s{s}"), "_aa",
+        Path("outputs/exp/agent_agnostic_robot_scale"),
+    ),
 }  # fmt: skip
 
 
