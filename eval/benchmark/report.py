@@ -167,8 +167,8 @@ def build_report(results: dict, out: Path) -> str:
         if ours is not None and ours < PAPER_TABLE_II["vip"][1]:
             lines += ["", f"ViP (ours) falls short of the paper ({ours:.1f}% against 71.3%). "
                       + (f"Handed k episodes that really do the task, the same policy succeeds {oracle:.1f}% of the "
-                         "time (ViP (Oracle, k)), so " if oracle is not None else "")
-                      + "the loss splits between the policy (Oracle below 100%) and retrieval (translation "
+                         "time (ViP (Oracle, k)), so the" if oracle is not None else "The")
+                      + " loss splits between the policy (Oracle below 100%) and retrieval (translation "
                       "precision in the per-task table, against the base rate)."]  # fmt: skip
 
     # --- Table I (not zero-shot) ------------------------------------------------------------------
