@@ -3,10 +3,12 @@
     python -m eval.bridge.scene_gap     # -> docs/results/scene_gap.json
 
 For each encoder of the bridge experiments (the paper's e5, the 10k-clip e5 of ``eval.bridge.clip_count``, the
-agent-agnostic e5 of ``eval.bridge.agent_agnostic``; both training seeds each), each variant and each of the
+agent-agnostic e5 of ``eval.bridge.agent_agnostic``, with and without its robot-scale framing; both training
+seeds each), each variant and each of the
 committed prompt sets (10 held-out wild prompts and 10 workspace prompts per task, frames without the hand for
-the agent-agnostic encoder): the share of a wild prompt's 5 nearest workspace prompts (cosine under f_theta)
-that show the same task (chance 1/3). Wild and workspace prompts are the same people doing the same actions,
+the agent-agnostic encoder): the share of a wild prompt's 5 nearest workspace prompts (under each similarity
+of the encoder: f_theta's cosine, the backbone's cosine, the class probabilities', the DVD discriminator) that show
+the same task (chance 1/3). Wild and workspace prompts are the same people doing the same actions,
 filmed in other scenes; if a wild prompt does not find its task among the workspace clips, the loss is the
 scene, before any robot is involved. Beside it, from the runs on disk, the translation precision of both tiers
 against the robot library (k = 1%) and the human validation top-1 of the encoder.
@@ -45,21 +47,28 @@ ENCODERS = {  # setting -> (encoder folder of seed s, prompt-cache suffix, runs 
 }  # fmt: skip
 
 
-def cross_scene_precision(
-    wild: np.ndarray, wild_tasks, workspace: np.ndarray, workspace_tasks, k: int
-) -> dict:
-    """{task: share of a wild prompt's k nearest workspace prompts showing its task} (unit-norm rows)."""
-    nearest = np.argsort(-(wild @ workspace.T), axis=1)[:, :k]  # (P_wild, k)
+SIMILARITIES = ("vip", "backbone_cosine", "class_probs", "dvd")
+
+
+def cross_scene_precision(scores: np.ndarray, wild_tasks, workspace_tasks, k: int) -> dict:
+    """{task: share of a wild prompt's k best-scored workspace prompts showing its task}; scores (P_wild, P_ws)."""
+    nearest = np.argsort(-scores, axis=1, kind="stable")[:, :k]  # (P_wild, k)
     hits = np.asarray(workspace_tasks)[nearest] == np.asarray(wild_tasks)[:, None]
     return {t: float(hits[np.asarray(wild_tasks) == t].mean()) for t in sorted(set(wild_tasks))}
 
 
-def translation_precision(runs: Path, setting: str, seed: int, variant: int) -> dict:
+def translation_precision(runs: Path, setting: str, similarity: str, seed: int, variant: int) -> dict:
+    """{tier: {task: precision}} against the robot library from the run on disk (vip and dvd were measured)."""
     path = runs / f"e5_s{seed}_v{variant}.json"
     if not path.is_file():
         return {}
-    cells = json.loads(path.read_text())["results"].get(f"{setting}/vip", {}).get(f"env{variant}", {})
+    results = json.loads(path.read_text())["results"]
+    cells = results.get(f"{setting}/{similarity}", {}).get(f"env{variant}", {})
     return {tier: {t: c["precision"] for t, c in tasks.items()} for tier, tasks in cells.items()}
+
+
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def main() -> None:
@@ -70,29 +79,28 @@ def main() -> None:
             if not (enc / "metrics.json").is_file():
                 print(f"{enc} missing: {setting} seed {seed} skipped")
                 continue
-            sim = load_similarities(enc, ["vip"])[0]
             top1 = json.loads((enc / "metrics.json").read_text())["validation_top1"]
-            for variant in (1, 2, 3, 4):
-                wild, workspace = paper_setting_prompts(variant, suffix)
-                zw, zs = sim.embed(wild.videos), sim.embed(workspace.videos)
-                human = cross_scene_precision(zw, wild.tasks, zs, workspace.tasks, K)
-                cells.append({"setting": setting, "seed": seed, "variant": variant, "human_validation_top1": top1,
-                              "wild_to_workspace_humans": human,
-                              "to_robot_library": translation_precision(runs, setting, seed, variant)})  # fmt: skip
-                print(setting, seed, variant, {t[:6]: round(p, 2) for t, p in human.items()}, flush=True)
+            for sim in load_similarities(enc, list(SIMILARITIES)):
+                for variant in (1, 2, 3, 4):
+                    wild, workspace = paper_setting_prompts(variant, suffix)
+                    scores = sim.scores(sim.embed(wild.videos), sim.embed(workspace.videos))
+                    human = cross_scene_precision(scores, wild.tasks, workspace.tasks, K)
+                    robot = translation_precision(runs, setting, sim.name, seed, variant)
+                    cells.append({"setting": setting, "similarity": sim.name, "seed": seed, "variant": variant,
+                                  "human_validation_top1": top1, "wild_to_workspace_humans": human,
+                                  "to_robot_library": robot})  # fmt: skip
+                    print(setting, sim.name, seed, variant, {t[:6]: round(p, 2) for t, p in human.items()})
     summary = {}
     for setting in ENCODERS:
-        mine = [c for c in cells if c["setting"] == setting]
-        if mine:
-            summary[setting] = {
-                "wild_to_workspace_humans": float(
-                    np.mean([p for c in mine for p in c["wild_to_workspace_humans"].values()])
-                ),
-                **{
-                    f"{tier}_to_robot": float(np.mean([p for c in mine for p in c["to_robot_library"].get(tier, {}).values()]))
-                    for tier in ("wild", "workspace")
-                },
-                "human_validation_top1": float(np.mean([c["human_validation_top1"] for c in mine])),
+        for similarity in SIMILARITIES:
+            mine = [c for c in cells if c["setting"] == setting and c["similarity"] == similarity]
+            if not mine:
+                continue
+            summary[f"{setting}/{similarity}"] = {
+                "wild_to_workspace_humans": _mean([p for c in mine for p in c["wild_to_workspace_humans"].values()]),
+                **{f"{tier}_to_robot": _mean([p for c in mine for p in c["to_robot_library"].get(tier, {}).values()])
+                   for tier in ("wild", "workspace")},
+                "human_validation_top1": _mean([c["human_validation_top1"] for c in mine]),
             }  # fmt: skip
     out = {"description": __doc__.strip().split("\n\n")[-1].replace("\n", " "), "k": K, "chance": 1 / 3,
            "summary": summary, "cells": cells, **provenance("eval.bridge.scene_gap", [])}  # fmt: skip
