@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -128,6 +129,11 @@ def merge(
         "cells": cells,
         **provenance(module, argv),
     }
+    args = sys.argv[1:] if argv is None else argv
+    if (
+        "--merge" in args and results.is_file()
+    ):  # a re-merge keeps the command of the sweep that made the runs
+        out["command"] = json.loads(results.read_text()).get("command", out["command"])
     results.write_text(json.dumps(out, indent=1))
     return out
 
