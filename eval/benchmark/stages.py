@@ -14,9 +14,11 @@ Layout under ``--out`` (s = training seed, v = variant):
     s<s>/encoders_agent_agnostic/  the same trained on human_agent_agnostic/
     s<s>/v<v>/play/              random-play LeRobotDataset embedded with f_theta (no task labels)
     s<s>/v<v>/play_cosine/       the same episodes embedded with backbone_cosine (the cosine row)
+    s<s>/v<v>/vip_cosine/        the key/value vip checkpoint re-keyed with those embeddings (the cosine row)
     s<s>/v<v>/play_agent_agnostic/  the same episodes rendered without the robot, embedded by that encoder
     s<s>/v<v>/vip_agent_agnostic/   the vip checkpoint re-keyed with those embeddings (lerobot_vip.rekey_library)
-    s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_cosine, act_play, diffusion_play,
+    s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_paper_design, vip_cosine (the paper's design
+                                 only), act_play, diffusion_play,
                                  act_expert_<task>, diffusion_expert_<task>
     v<v>/expert_<task>/          labelled scripted-expert demos of one task (the *_expert rows only)
     v<v>/demos_<task>/           labelled scripted-expert demos for the Table I similarity (variants 1 and 4)
