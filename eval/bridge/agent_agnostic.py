@@ -47,6 +47,7 @@ from eval.translation_precision import (
     library_separability,
     load_similarities,
 )
+from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 
 SIMILARITIES = ("vip", "dvd")
 
@@ -61,6 +62,7 @@ class Variant:
     runs: Path
     results: Path
     train_cache: str = "train_n100_s0"  # the training clips' cache stem (before the suffix)
+    extra_train_caches: tuple[str, ...] = ()  # more training clips' cache stems (before the suffix)
     agent_agnostic: bool = True  # prompts and library without the manipulator
     encoder_name: str = "enc_e5_aa"  # runs/<encoder_name>_s<seed>
     extra_args: tuple[str, ...] = ()  # train_encoder flags beside the e5 recipe's
@@ -79,6 +81,22 @@ VARIANTS = {
         "agent_agnostic+robot_scale", "_rs_aa", Path("outputs/exp/agent_agnostic_robot_scale"),
         Path("docs/results/translation_precision_agent_agnostic_robot_scale.json"),
     ),
+    # + the named workspace_clips variant (camera_before_after's e7): 720 hand-free human clips filmed in the
+    # robot's workspace by the training hands join the wild ones (cache_workspace_clips train_workspace 120 800000
+    # --agent-agnostic); the two named variants together
+    "workspace_clips": Variant(
+        "agent_agnostic+workspace_clips", "_aa", Path("outputs/exp/agent_agnostic_workspace_clips"),
+        Path("docs/results/translation_precision_agent_agnostic_workspace_clips.json"),
+        extra_train_caches=(f"train_workspace_n120_s800000_scene{SCENE_VERSION}",), encoder_name="enc_e7_aa",
+        extra_args=("--include-workspace-train",),
+        description="Agent-agnostic video with workspace clips (issue 10, items 3 and 1; two named variants "
+        "together, not the paper setting): translation precision at k = 1% (top-10 of 1000 random-play episodes, "
+        "seeds 0-999) of the e7 recipe (e5 + 720 human clips filmed in the robot's workspace by the training "
+        "hands) trained on frames without the hand, prompts and library without the manipulator, beside the "
+        "paper setting measured in the same runs; mean over encoder training seeds. self_knn: per run, setting "
+        "and task, the share of a positive's 10 nearest other library episodes that are positive, and the "
+        "library's mean pairwise cosine.",
+    ),
 }  # fmt: skip
 SETTING = VARIANTS["close"].setting
 RUNS, RESULTS = VARIANTS["close"].runs, VARIANTS["close"].results
@@ -88,7 +106,10 @@ def agent_agnostic_encoder(seed: int, variant: Variant = VARIANTS["close"]) -> P
     """The e5 recipe trained on the agent-agnostic human clips (no hand in any frame)."""
     return train_e5_recipe(
         variant.runs / f"{variant.encoder_name}_s{seed}",
-        [f"{CACHE}/{variant.train_cache}{variant.cache_suffix}.npz"],
+        [
+            f"{CACHE}/{stem}{variant.cache_suffix}.npz"
+            for stem in (variant.train_cache, *variant.extra_train_caches)
+        ],
         f"{CACHE}/validation_n12_s300000{variant.cache_suffix}.npz",
         seed,
         list(variant.extra_args),
@@ -166,8 +187,10 @@ def main(argv: list[str] | None = None) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
-        "--framing", choices=sorted(VARIANTS), default="close", help="the training clips' camera framing"
-    )
+        "--setting", "--framing", dest="framing", choices=sorted(VARIANTS), default="close",
+        help="the variant's training clips: close (the wild clips' framing), robot_scale (half framed at the "
+        "robot camera's scale), workspace_clips (+ workspace clips)",
+    )  # fmt: skip
     args = sweep_arguments(parser).parse_args(argv)
     sweep(args, argv, VARIANTS[args.framing])
 

@@ -37,6 +37,11 @@ ENCODERS = {  # setting -> (encoder folder of seed s, prompt-cache suffix, runs 
     "paper+clips_10k": (
         lambda s: Path(f"outputs/exp/clip_count/enc_e5_n770_s{s}"), "", Path("outputs/exp/clip_count")
     ),
+    # the named workspace_clips variant (camera_before_after e7: + 720 human clips filmed in the robot's workspace
+    # by the training hands); its robot-side runs are in docs/results/translation_precision.json, not here
+    "workspace_clips": (
+        lambda s: Path(f"outputs/exp/camera/enc_e7_s{s}_new"), "", Path("outputs/exp/camera/none")
+    ),
     "agent_agnostic": (
         lambda s: Path(f"outputs/exp/agent_agnostic/enc_e5_aa_s{s}"), "_aa", Path("outputs/exp/agent_agnostic")
     ),
