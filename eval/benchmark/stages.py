@@ -41,7 +41,7 @@ STAGE_TIME_SUFFIX = ".seconds.json"  # beside a stage's log: how long its last c
 
 
 def stage_kind(log_name: str) -> str:
-    """What a stage's log is of, for the report's time table: ``train_vip_paper_design.log`` -> ``train vip``."""
+    """What a stage's log is of, for the report's time table: ``train_vip_paper_design.log`` -> ``train ViP``."""
     stem = log_name.split(".")[0]
     for prefix, kind in (
         ("train_act_expert", "train ACT (expert)"), ("train_diffusion_expert", "train Diffusion (expert)"),
