@@ -58,6 +58,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def read_invocations(out: Path) -> list[dict]:
+    """Every finished invocation of this --out so far (a resumed run is several)."""
+    path = out / "invocations.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
 def run_benchmark(
     size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None, argv: list[str] | None
 ) -> Path:
@@ -76,9 +82,7 @@ def run_benchmark(
         "stage_seconds": stage_times(out),  # what each artifact cost to make, for the report's time table
     }
     # every invocation of this --out (a resumed run is several), so the report can say what the whole run cost
-    invocations = (
-        json.loads((out / "invocations.json").read_text()) if (out / "invocations.json").exists() else []
-    )
+    invocations = read_invocations(out)
     invocations.append({"minutes": results["minutes"], "finished": time.strftime("%Y-%m-%d %H:%M:%S")})
     (out / "invocations.json").write_text(json.dumps(invocations, indent=1))
     results["invocations"] = invocations
@@ -98,9 +102,7 @@ def partial_report(
             f"'{out}' holds no benchmark run yet (no benchmark.json): start one with --out {out}."
         )
     cells = CellStore(out, size.name, size.as_dict()).all_cells()
-    invocations = (
-        json.loads((out / "invocations.json").read_text()) if (out / "invocations.json").exists() else []
-    )
+    invocations = read_invocations(out)
     results = {
         "benchmark_version": BENCHMARK_VERSION, "size": size.name, "size_config": size.as_dict(),
         "rows": list(rows or size.rows), "provenance": provenance("eval.benchmark", argv), "partial": True,
