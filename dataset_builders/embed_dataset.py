@@ -144,13 +144,16 @@ def load_shards(
     return per_episode
 
 
-def _check_output(dataset, output_dir: Path) -> None:
+def _check_output(dataset, output_dir: Path, replace: bool = False) -> None:
     if output_dir.exists():
         raise FileExistsError(
             f"Output '{output_dir}' already exists; choose another --output-dir or remove it."
         )
-    if OBS_VIDEO_EMBEDDING in dataset.meta.features:
-        raise ValueError(f"Dataset '{dataset.repo_id}' already has '{OBS_VIDEO_EMBEDDING}'.")
+    if OBS_VIDEO_EMBEDDING in dataset.meta.features and not replace:
+        raise ValueError(
+            f"Dataset '{dataset.repo_id}' already has '{OBS_VIDEO_EMBEDDING}'; pass --replace-embedding "
+            "(replace=True) to write a copy embedded by this encoder in its place."
+        )
 
 
 def write_embedded_dataset(
@@ -159,20 +162,22 @@ def write_embedded_dataset(
     output_dir: str | Path,
     repo_id: str | None = None,
     record: dict | None = None,
+    replace: bool = False,
 ):
     """A copy of ``dataset`` with ``per_episode`` (E, D) on every frame of each episode, written to a temporary
     folder and renamed to ``output_dir`` once complete; returns the new dataset. ``record`` (which encoder made
-    the embeddings, ``lerobot_vip.embedding_provenance``) is written into its ``meta/``."""
+    the embeddings, ``lerobot_vip.embedding_provenance``) is written into its ``meta/``. ``replace``: a dataset
+    that already has embeddings (another encoder's) gets the new ones in their place, in the copy."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     output_dir = Path(output_dir)
-    _check_output(dataset, output_dir)
+    _check_output(dataset, output_dir, replace)
     partial = output_dir.with_name(output_dir.name + ".partial")
     if partial.exists():
         shutil.rmtree(partial)  # a merge that was killed: it is redone from the shards
     # the column appended to the parquet files as they are (equal to LeRobot's add_features, without
     # decoding and re-encoding every image frame: dataset_builders/append_episode_feature.py)
-    append_episode_feature(dataset, OBS_VIDEO_EMBEDDING, per_episode, partial)
+    append_episode_feature(dataset, OBS_VIDEO_EMBEDDING, per_episode, partial, replace=replace)
     repo_id = repo_id or dataset.repo_id
     if record is not None:
         write_embedding_record(partial, record)
@@ -182,25 +187,32 @@ def write_embedded_dataset(
 
 def embed_dataset(
     dataset, encoder: VideoEncoder, camera_key: str, output_dir: str | Path, repo_id: str | None = None,
-    encoder_source: str = "in-memory encoder",
+    encoder_source: str = "in-memory encoder", replace: bool = False,
 ):  # fmt: skip
     """A copy of ``dataset`` with ``observation.video_embedding`` on every frame and the encoder's record
-    (``encoder_source``: the path or Hub id it was loaded from); returns the new dataset."""
-    _check_output(dataset, Path(output_dir))
+    (``encoder_source``: the path or Hub id it was loaded from); returns the new dataset. ``replace``: the
+    dataset may already carry embeddings (another encoder's, e.g. a play library re-embedded by a better
+    encoder); the copy has this encoder's in their place and its record."""
+    _check_output(dataset, Path(output_dir), replace)
     per_episode = compute_episode_embeddings(dataset, encoder, camera_key)  # (E, D)
     record = encoder_record(encoder, encoder_source, camera_key)
-    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record, replace)
 
 
 def merge_shards(
-    dataset, output_dir: str | Path, num_shards: int, repo_id: str | None = None, record: dict | None = None
+    dataset,
+    output_dir: str | Path,
+    num_shards: int,
+    repo_id: str | None = None,
+    record: dict | None = None,
+    replace: bool = False,
 ):
     """The embedded dataset from ``num_shards`` finished shards (``load_shards`` checks them, against the
     encoder of ``record`` when given)."""
-    _check_output(dataset, Path(output_dir))
+    _check_output(dataset, Path(output_dir), replace)
     fingerprint = record["encoder"]["fingerprint"] if record else None
     per_episode = load_shards(output_dir, num_shards, dataset.meta.total_episodes, fingerprint)
-    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record)
+    return write_embedded_dataset(dataset, per_episode, output_dir, repo_id, record, replace)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -219,8 +231,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--shard-index", type=int, default=None, help="embed only this shard (no merge)")
     parser.add_argument("--workers", type=int, default=1, help="local processes embedding shards (datatrove)")
     parser.add_argument("--merge-only", action="store_true", help="merge finished shards into the dataset")
+    parser.add_argument(
+        "--replace-embedding",
+        action="store_true",
+        help="the dataset already has observation.video_embedding (another encoder's): the copy gets this "
+        "encoder's in its place",
+    )
     parser.add_argument("--push-to-hub", action="store_true")
     args = parser.parse_args(argv)
+    replace = args.replace_embedding
 
     import time
 
@@ -231,17 +250,19 @@ def main(argv: list[str] | None = None) -> None:
     start = time.perf_counter()
     if args.num_shards == 1 and args.shard_index is None and not args.merge_only:
         encoder = load_video_encoder(args.encoder)
-        new = embed_dataset(dataset, encoder, camera_key, args.output_dir, args.output_repo_id, args.encoder)
+        new = embed_dataset(
+            dataset, encoder, camera_key, args.output_dir, args.output_repo_id, args.encoder, replace
+        )
     elif args.shard_index is not None:
         encoder = load_video_encoder(args.encoder)
-        _check_output(dataset, Path(args.output_dir))
+        _check_output(dataset, Path(args.output_dir), replace)
         path = embed_shard(dataset, encoder, camera_key, args.output_dir, args.num_shards, args.shard_index)
         print(
             f"shard {args.shard_index} of {args.num_shards} -> {path} ({time.perf_counter() - start:.1f} s)"
         )
         return
     else:
-        _check_output(dataset, Path(args.output_dir))
+        _check_output(dataset, Path(args.output_dir), replace)
         if not args.merge_only:
             from dataset_builders.embed_shards_pipeline import run_local
 
@@ -262,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
                 f"embedded {args.num_shards} shards with {args.workers} workers in {time.perf_counter() - start:.1f} s"
             )
         record = encoder_record(load_video_encoder(args.encoder), args.encoder, camera_key)
-        new = merge_shards(dataset, args.output_dir, args.num_shards, args.output_repo_id, record)
+        new = merge_shards(dataset, args.output_dir, args.num_shards, args.output_repo_id, record, replace)
     print(
         f"embedded {new.meta.total_episodes} episodes ({new.meta.total_frames} frames) with "
         f"D={new.meta.features[OBS_VIDEO_EMBEDDING]['shape'][0]} from '{camera_key}' -> {args.output_dir} "

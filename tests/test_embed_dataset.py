@@ -172,3 +172,38 @@ def test_a_merge_with_a_missing_or_foreign_shard_leaves_nothing_behind(tmp_path,
     with pytest.raises(ValueError, match="exactly once"):
         merge_shards(six_episodes, out, 3)
     assert not out.exists()
+
+
+def test_replace_embedding_writes_a_copy_with_the_new_encoders(tmp_path, tiny_dataset, pixel_encoder):
+    """A library embedded by one encoder, re-embedded by another of another dimension: refused without
+    ``replace``; with it, a copy whose column, info, stats and record are the new encoder's, the source
+    untouched."""
+    import json
+
+    from lerobot_vip.embedding_provenance import read_embedding_record
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    other = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=5, num_frames=4, image_size=16, grid_size=2))
+    with pytest.raises(ValueError, match="--replace-embedding"):
+        embed_dataset(tiny_dataset, other, "observation.image", tmp_path / "refused")
+    assert not (tmp_path / "refused").exists()
+    source_stats = (tiny_dataset.root / "meta" / "stats.json").read_text()
+
+    new = embed_dataset(tiny_dataset, other, "observation.image", tmp_path / "rekeyed", replace=True)
+    assert new.meta.features[OBS_VIDEO_EMBEDDING]["shape"] in ([5], (5,))
+    library = EmbeddingLibrary.from_dataset_root(new.root, OBS_VIDEO_EMBEDDING)
+    for episode in range(tiny_dataset.meta.total_episodes):
+        frames = episode_frames(tiny_dataset, episode, "observation.image", num_frames=4)
+        np.testing.assert_allclose(library.embeddings[episode].numpy(), other.encode(frames), atol=1e-6)
+    assert read_embedding_record(new.root)["encoder"]["fingerprint"] == other.fingerprint()
+    assert (tiny_dataset.root / "meta" / "stats.json").read_text() == source_stats  # the source untouched
+
+    per_frame = np.stack(new.hf_dataset[OBS_VIDEO_EMBEDDING])  # (frames, 5)
+    stats = json.loads((new.root / "meta" / "stats.json").read_text())[OBS_VIDEO_EMBEDDING]
+    old = json.loads(source_stats)[OBS_VIDEO_EMBEDDING]
+    assert set(stats) == set(old)  # the same statistics LeRobot wrote, now of the new values
+    np.testing.assert_allclose(stats["mean"], per_frame.mean(0), atol=1e-5)
+    np.testing.assert_allclose(stats["std"], per_frame.std(0), atol=1e-5)
+    np.testing.assert_allclose(stats["min"], per_frame.min(0), atol=1e-6)
+    np.testing.assert_allclose(stats["max"], per_frame.max(0), atol=1e-6)
+    assert stats["count"] == [len(per_frame)]
