@@ -110,4 +110,6 @@ def episode_feature_stats(per_episode: np.ndarray, lengths) -> dict[str, list]:
         episode = {key: row for key in ("min", "max", "mean", "q01", "q10", "q50", "q90", "q99")}
         episode.update(std=np.zeros_like(row), count=np.array([int(length)]))
         per_episode_stats.append(episode)
-    return {key: np.asarray(value).tolist() for key, value in aggregate_feature_stats(per_episode_stats).items()}
+    return {
+        key: np.asarray(value).tolist() for key, value in aggregate_feature_stats(per_episode_stats).items()
+    }

@@ -183,7 +183,9 @@ def test_replace_embedding_writes_a_copy_with_the_new_encoders(tmp_path, tiny_da
     from lerobot_vip.embedding_provenance import read_embedding_record
     from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
 
-    other = PixelStatsEncoder(PixelStatsEncoderConfig(embedding_dim=5, num_frames=4, image_size=16, grid_size=2))
+    other = PixelStatsEncoder(
+        PixelStatsEncoderConfig(embedding_dim=5, num_frames=4, image_size=16, grid_size=2)
+    )
     with pytest.raises(ValueError, match="--replace-embedding"):
         embed_dataset(tiny_dataset, other, "observation.image", tmp_path / "refused")
     assert not (tmp_path / "refused").exists()

@@ -102,6 +102,35 @@ def test_same_seed_same_clip():
     assert not np.array_equal(a.frames, c.frames)
 
 
+@pytest.mark.parametrize("name", ["Closing something", "Moving something away from the camera"])
+def test_family_distractors_come_from_the_other_task_families_and_must_stay_still(name):
+    """``family_distractors``: 1-2 objects of task families other than the target's, from the split's shape
+    variants, and an attempt in which one of their parts moved is rejected like a moved distractor."""
+    import dataclasses
+
+    from dataset_builders.human_videos.generate import FAMILY_GROUPS, _group_of
+
+    request = ClipRequest(name, seed=4, family_distractors=True, **SMALL)
+    clip = generate_clip(request)
+    family = [d for d in clip.params["distractors"] if d["family"] != "distractor"]
+    assert 1 <= len(family) <= 2
+    target_group = _group_of(clip.params["family"])
+    assert all(_group_of(d["family"]) != target_group for d in family)
+    assert all(d["variant"] in styles.style_pool("train").variants[d["family"]] for d in family)
+    assert not [d for d in generate_clip(dataclasses.replace(request, family_distractors=False)).params[
+        "distractors"] if d["family"] in {f for g in FAMILY_GROUPS.values() for f in g}]  # fmt: skip
+
+    staged, roll, _ = run_attempt(CLASS_SPECS[name], np.random.default_rng([4, clip.attempt]), request)
+    facts = (staged.target, staged.distractors, staged.direction, staged.q_sign)
+    assert outcomes.check(CLASS_SPECS[name], staged.model, roll, *facts).ok
+    articulated = [d for d in staged.distractors if d.joint is not None and d.kind != "free"]
+    if articulated:  # its drawer or tap handle nudged: the clip no longer shows one object changing
+        nudged = dataclasses.replace(roll, qpos_end=roll.qpos_end.copy())
+        nudged.qpos_end[staged.model.joint(articulated[0].joint).qposadr[0]] += 0.05
+        result = outcomes.check(CLASS_SPECS[name], staged.model, nudged, *facts)
+        assert not result.ok and result.reason == "distractor_moved"
+
+
 def test_frames_change_during_a_clip():
     clip = generate_clip(ClipRequest("Pushing something from left to right", seed=2, **SMALL))
     assert np.abs(clip.frames[-1].astype(int) - clip.frames[0].astype(int)).mean() > 1.0

@@ -68,6 +68,10 @@ class ClipRequest:
     agent_agnostic: bool = False
     # camera framing of wild clips (scene.FRAMINGS): "close" or "robot_scale" (also robot-sized objects)
     framing: str = "close"
+    # also place 1-2 still objects of the *other* task families on the table (a cabinet with a drawer, a tap, a
+    # cup beside a clip that acts on something else), as the robot's workspace always holds all three: which
+    # object is in view no longer tells the class, what changes does (the bridge's item 1, a named variant)
+    family_distractors: bool = False
 
 
 @dataclass
@@ -256,17 +260,71 @@ def _place_distractors(
                 pos,
                 float(rng.uniform(0, 2 * np.pi)),
             )
-            clear = all(
-                np.linalg.norm((pos - o.pos)[:2]) > d.radius + o.radius + 0.03 for o in out + [target]
-            )
-            for a, b in avoid:
-                ab = b - a
-                t = np.clip(np.dot(pos - a, ab) / max(np.dot(ab, ab), 1e-9), 0, 1)
-                clear &= np.linalg.norm((a + t * ab - pos)[:2]) > d.radius + target.radius + 0.05
-            if clear:
+            if _clear_of(pos, d.radius, out + [target], target.radius, avoid):
                 out.append(d)
                 break
     return out
+
+
+# the task families' groups: a family distractor comes from a group other than the target's
+FAMILY_GROUPS = {"articulated": ("drawer", "lidbox", "door"), "movable": ("movable",), "tap": ("tap",)}
+
+
+def _group_of(family: str) -> str:
+    return next(g for g, families in FAMILY_GROUPS.items() if family in families)
+
+
+def _place_family_distractors(
+    rng: np.random.Generator,
+    target: SceneObject,
+    others: list[SceneObject],
+    azimuth: float,
+    away: np.ndarray,
+    avoid: list[tuple[np.ndarray, np.ndarray]],
+    pool: styles.StylePool,
+    extent: float,
+) -> list[SceneObject]:
+    """1-2 objects of the task families other than the target's (``ClipRequest.family_distractors``), built by the
+    family's own builder from the split's shape variants and hues, articulated ones facing the camera with their
+    part at a random state between closed and open; clear of the target, ``others`` and ``avoid``. Nothing acts
+    on them (the outcome check requires they stay still)."""
+    groups = [g for g in FAMILY_GROUPS if g != _group_of(target.family)]
+    chosen = rng.choice(groups, size=int(rng.integers(1, len(groups) + 1)), replace=False)
+    out: list[SceneObject] = []
+    for i, group in enumerate(chosen):
+        family = str(rng.choice(FAMILY_GROUPS[str(group)]))
+        variant = str(rng.choice(pool.variants[family]))
+        colour = styles.hue_colour(rng, int(rng.choice(pool.hue_bins)))
+        for _ in range(30):
+            ang = rng.uniform(-np.deg2rad(110), np.deg2rad(110))
+            dist = target.radius + rng.uniform(0.12, 0.2 + 0.5 * extent)
+            pos = target.pos + rotate_about(away, UP, ang) * dist
+            facing = family != "movable"
+            yaw = azimuth + np.deg2rad(rng.uniform(-35, 35)) if facing else rng.uniform(0, 2 * np.pi)
+            d = BUILDERS[family](rng, f"family{i}", variant, colour, pos, float(yaw))
+            if _clear_of(pos, d.radius, out + others + [target], target.radius, avoid):
+                if d.joint is not None:
+                    d.q_init = float(d.q_closed + rng.uniform(0, 1) * (d.q_open - d.q_closed))
+                out.append(d)
+                break
+    return out
+
+
+def _clear_of(
+    pos: np.ndarray,
+    radius: float,
+    placed: list[SceneObject],
+    target_radius: float,
+    avoid: list[tuple[np.ndarray, np.ndarray]],
+) -> bool:
+    """Whether a footprint of ``radius`` at ``pos`` keeps 3 cm from every ``placed`` object and 5 cm (plus the
+    target's radius) from every ``avoid`` segment (the path of a pushed object)."""
+    clear = all(np.linalg.norm((pos - o.pos)[:2]) > radius + o.radius + 0.03 for o in placed)
+    for a, b in avoid:
+        ab = b - a
+        t = np.clip(np.dot(pos - a, ab) / max(np.dot(ab, ab), 1e-9), 0, 1)
+        clear &= np.linalg.norm((a + t * ab - pos)[:2]) > radius + target_radius + 0.05
+    return bool(clear)
 
 
 def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
@@ -336,14 +394,17 @@ def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
         )
     camera = frame_camera(rng, style, azimuth, center, extent, request.framing)
     distractors = _place_distractors(rng, int(rng.integers(1, 5)), target, away, avoid, pool.hue_bins, extent)
+    if request.family_distractors:
+        distractors += _place_family_distractors(rng, target, distractors, azimuth, away, avoid, pool, extent)
     scenery = sample_scenery(rng, style, pool.hue_bins)
     look = sample_hand_look(rng, style["hand_look"], style["sleeve"])
     xml = scene_xml(scenery, camera, [target, *distractors], look, grasp_body, request.size, excluded)
     model = mujoco.MjModel.from_xml_string(xml)
     apply_textures(model, scenery)
     data = mujoco.MjData(model)
-    if target.joint is not None:
-        data.qpos[model.joint(target.joint).qposadr[0]] = target.q_init
+    for obj in (target, *distractors):
+        if obj.joint is not None:
+            data.qpos[model.joint(obj.joint).qposadr[0]] = obj.q_init
     mujoco.mj_forward(model, data)
     wander = (
         int(rng.integers(1, 4))

@@ -58,13 +58,17 @@ def _joint_q(model: mujoco.MjModel, qpos: np.ndarray, obj: SceneObject) -> float
 def distractors_still(
     model: mujoco.MjModel, roll: Rollout, distractors: list[SceneObject]
 ) -> tuple[bool, float]:
+    """Whether no distractor moved: a free one by less than DISTRACTOR_STILL (m), an articulated one (a family
+    distractor's drawer or tap) its part by less than DISTRACTOR_STILL (m or rad). -> (still, the worst move)."""
     worst = 0.0
     for d in distractors:
-        if d.kind != "free":
-            continue
-        p0, _ = _pose(model, roll.qpos_start, d.body)
-        p1, _ = _pose(model, roll.qpos_end, d.body)
-        worst = max(worst, float(np.linalg.norm(p1 - p0)))
+        if d.kind == "free":
+            p0, _ = _pose(model, roll.qpos_start, d.body)
+            p1, _ = _pose(model, roll.qpos_end, d.body)
+            worst = max(worst, float(np.linalg.norm(p1 - p0)))
+        elif d.joint is not None:  # slide or hinge
+            q0, q1 = _joint_q(model, roll.qpos_start, d), _joint_q(model, roll.qpos_end, d)
+            worst = max(worst, abs(q1 - q0))
     return worst < DISTRACTOR_STILL, worst
 
 

@@ -121,13 +121,19 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--prompts", type=int, default=5, help="held-out prompts per task and tier (<= 10)")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per prompt / draw")
     parser.add_argument("--draws", type=int, default=5, help="draws of k episodes for Oracle and Random")
+    parser.add_argument(
+        "--setting",
+        default="agent_agnostic",
+        help="the re-keyed checkpoint's setting name in the results (e.g. agent_agnostic+workspace_clips when "
+        "its encoder also saw the workspace clips)",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
     cells = []
     with tempfile.TemporaryDirectory() as tmp:
         for setting, checkpoint, suffix in (
             ("as_trained", args.checkpoint, ""),
-            ("agent_agnostic", args.rekeyed, "_aa"),
+            (args.setting, args.rekeyed, "_aa"),
         ):
             policy = SavedPolicy(checkpoint)
             outcomes = library_outcomes(args.dataset, policy.retrieval.library.episode_index)

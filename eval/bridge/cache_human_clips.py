@@ -1,6 +1,8 @@
 """Cache generated human clips of one split as .npz:
 
 python -m eval.bridge.cache_human_clips SPLIT PER_CLASS SEED0 [--agent-agnostic]   # without the hand
+    [--robot-scale]         # half the clips framed at the robot camera's scale (suffix _rs)
+    [--family-distractors]  # still objects of the other task families on the table (suffix _fd)
 """
 
 import sys
@@ -15,7 +17,12 @@ from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 split, per_class, seed0 = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 agent_agnostic = "--agent-agnostic" in sys.argv[4:]
 framing = "robot_scale" if "--robot-scale" in sys.argv[4:] else "close"
-suffix = ("_rs" if framing == "robot_scale" else "") + ("_aa" if agent_agnostic else "")
+family_distractors = "--family-distractors" in sys.argv[4:]
+suffix = (
+    ("_rs" if framing == "robot_scale" else "")
+    + ("_fd" if family_distractors else "")
+    + ("_aa" if agent_agnostic else "")
+)
 out = f"outputs/human_cache/{split}_n{per_class}_s{seed0}{suffix}.npz"
 frames, labels, names, tasks = [], [], [], []
 t = time.time()
@@ -37,6 +44,7 @@ for j, (name, task) in enumerate(jobs):
                     robot_task=task,
                     agent_agnostic=agent_agnostic,
                     framing=framing,
+                    family_distractors=family_distractors,
                 )
             )
         except Exception as e:  # noqa

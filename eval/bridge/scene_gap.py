@@ -3,8 +3,9 @@
     python -m eval.bridge.scene_gap     # -> docs/results/scene_gap.json
 
 For each encoder of the bridge experiments (the paper's e5, the 10k-clip e5 of ``eval.bridge.clip_count``, the
-agent-agnostic e5 of ``eval.bridge.agent_agnostic``, with and without its robot-scale framing; both training
-seeds each), each variant and each of the
+agent-agnostic e5 of ``eval.bridge.agent_agnostic``, with its robot-scale framing or the workspace clips, the e5
+on clips with family distractors of ``eval.bridge.family_distractors``; both training seeds each), each variant
+and each of the
 committed prompt sets (10 held-out wild prompts and 10 workspace prompts per task, frames without the hand for
 the agent-agnostic encoder): the share of a wild prompt's 5 nearest workspace prompts (under each similarity
 of the encoder: f_theta's cosine, the backbone's cosine, the class probabilities', the DVD discriminator) that show
@@ -48,6 +49,15 @@ ENCODERS = {  # setting -> (encoder folder of seed s, prompt-cache suffix, runs 
     "agent_agnostic+robot_scale": (
         lambda s: Path(f"outputs/exp/agent_agnostic_robot_scale/enc_e5_aa_s{s}"), "_aa",
         Path("outputs/exp/agent_agnostic_robot_scale"),
+    ),
+    "agent_agnostic+workspace_clips": (
+        lambda s: Path(f"outputs/exp/agent_agnostic_workspace_clips/enc_e7_aa_s{s}"), "_aa",
+        Path("outputs/exp/agent_agnostic_workspace_clips"),
+    ),
+    # eval.bridge.family_distractors: still objects of the other task families in every wild training clip
+    "paper+family_distractors": (
+        lambda s: Path(f"outputs/exp/family_distractors/enc_e5_fd_s{s}"), "",
+        Path("outputs/exp/family_distractors"),
     ),
 }  # fmt: skip
 
