@@ -2,6 +2,7 @@
 
     python -m eval.contact_sheet [--out docs/images/human_contact_sheet.png] [--dataset DIR --split train]
     python -m eval.contact_sheet --workspace --out docs/images/human_workspace_contact_sheet.png
+    python -m eval.contact_sheet --family-distractors --out docs/images/human_family_distractors_contact_sheet.png
 
 One row per class: the first, middle and last frame of a clip (generated on the fly from seed ``--seed``,
 or the first clip of that class in a built dataset), next to a frame of the TableTop robot scene when
@@ -24,9 +25,10 @@ GAP = 4
 
 
 def class_clips(
-    dataset: str | None, split: str, seed: int, size: int, num_frames: int
+    dataset: str | None, split: str, seed: int, size: int, num_frames: int, family_distractors: bool = False
 ) -> dict[str, np.ndarray]:
-    """class name -> frames (T, H, W, 3) of one clip per class."""
+    """class name -> frames (T, H, W, 3) of one clip per class (``family_distractors``: generated with still
+    objects of the other task families, ``ClipRequest.family_distractors``)."""
     if dataset is not None:
         from lerobot_vip.human_video_dataset import load_human_videos
 
@@ -40,7 +42,14 @@ def class_clips(
 
     return {
         n: generate_clip(
-            ClipRequest(n, 1000 * seed + CLASS_SPECS[n].ssv2_id, "train", num_frames, size)
+            ClipRequest(
+                n,
+                1000 * seed + CLASS_SPECS[n].ssv2_id,
+                "train",
+                num_frames,
+                size,
+                family_distractors=family_distractors,
+            )
         ).frames
         for n in CLASS_NAMES
     }
@@ -128,12 +137,21 @@ def main() -> None:
         action="store_true",
         help="the in-workspace tier instead: one generated clip per paper task and TableTop variant, by its camera",
     )
+    p.add_argument(
+        "--family-distractors",
+        action="store_true",
+        help="generated clips with still objects of the other task families (eval.bridge.family_distractors)",
+    )
     args = p.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     if args.workspace:
         clips = workspace_clips(700_000 + args.seed, args.size, args.num_frames)
     else:
-        clips = class_rows(class_clips(args.dataset, args.split, args.seed, args.size, args.num_frames))
+        clips = class_rows(
+            class_clips(
+                args.dataset, args.split, args.seed, args.size, args.num_frames, args.family_distractors
+            )
+        )
     sheet = contact_sheet(clips, robot_frame(args.size))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     sheet.save(args.out)
