@@ -44,6 +44,24 @@ def test_cells_are_measured_once_and_another_size_is_refused(tmp_path):
         store.all_cells()
 
 
+def test_a_run_takes_rows_added_since_it_started_and_nothing_else(tmp_path):
+    """Rows added to a size mid-run are measured beside the stored cells (and recorded); a removed row or any
+    other changed field is still refused."""
+    CellStore(tmp_path, "full", {"rows": ["vip"], "episodes": 9}).get_or_run(
+        "vip/v1/x", lambda: {"success": 1}
+    )
+    grown = CellStore(tmp_path, "full", {"rows": ["vip", "vip_new"], "episodes": 9})
+    assert grown.get("vip/v1/x")["success"] == 1
+    manifest = json.loads((tmp_path / "benchmark.json").read_text())
+    assert manifest["rows_added"] == ["vip_new"] and manifest["size_config"]["rows"] == ["vip", "vip_new"]
+    CellStore(tmp_path, "full", {"rows": ["vip", "vip_new"], "episodes": 9})  # reopened as it now is
+    for other in ({"rows": ["vip"], "episodes": 9}, {"rows": ["vip", "vip_new", "x"], "episodes": 8}):
+        with pytest.raises(BenchmarkMismatchError, match="another configuration"):
+            CellStore(tmp_path, "full", other)
+    with pytest.raises(BenchmarkMismatchError, match="size 'full'"):
+        CellStore(tmp_path, "demo", {"rows": ["vip", "vip_new", "x"], "episodes": 9})
+
+
 def _results(cells, version=BENCHMARK_VERSION):
     size = dataclasses.replace(SIZES["smoke"], held_out_tasks=(), tiers=("wild",))
     return {
@@ -136,6 +154,7 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "vip_oracle",
         "vip_agent_agnostic",
         "vip_cosine",
+        "vip_agent_agnostic_workspace_clips",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -172,6 +191,18 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         0.0 <= c["translation_precision"] <= 1.0 for c in agnostic
     )
     assert "agent-agnostic" in report.read_text()
+    # both named variants together: hand-free clips incl. some filmed in the workspace train their own encoder;
+    # the robot-free library re-embedded by it (not rendered again) re-keys the same policy
+    wc = json.loads((out / "s0" / "encoders_agent_agnostic_workspace_clips" / "metrics.json").read_text())
+    assert wc["agent_agnostic"] is True and wc["training_scenes"] == "wild+workspace (named variant)"
+    keys = out / "s0" / "v1" / "play_agent_agnostic_workspace_clips"
+    record = json.loads((keys / "meta" / "vip_embedding.json").read_text())
+    assert record["encoder"]["source"].endswith("encoders_agent_agnostic_workspace_clips/vip")
+    assert (out / "s0" / "v1" / "vip_agent_agnostic_workspace_clips" / "model.safetensors").read_bytes() == (
+        weights.read_bytes()
+    )
+    both = [c for c in results["cells"] if c["row"] == "vip_agent_agnostic_workspace_clips"]
+    assert len(both) == len(size.tasks) and "agent-agnostic video + workspace clips" in report.read_text()
     # every stage's wall time is kept and the report says where the time went
     kinds = {s["kind"] for s in results["stage_seconds"]}
     assert {"train ViP", "build play dataset", "train encoders", "re-key a checkpoint"} <= kinds

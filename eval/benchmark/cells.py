@@ -3,7 +3,9 @@
 A cell is one measured number: a row (method), a variant, a task, a training seed and, for prompted rows, a
 tier and a prompt. ``CellStore`` writes each cell atomically (``.tmp`` then rename) under ``<out>/cells/``
 and skips cells already there; ``<out>/benchmark.json`` records the size and the benchmark's version, and a
-rerun into the same folder with another size or version is refused instead of mixing results.
+rerun into the same folder with another size or version is refused instead of mixing results. The one change a
+rerun may bring is rows added to the size since the run started (a new row's cells mean nothing else): the
+manifest then records them (``rows_added``) and the run measures them beside the stored cells.
 """
 
 from __future__ import annotations
@@ -20,6 +22,21 @@ BENCHMARK_VERSION = 1
 
 class BenchmarkMismatchError(RuntimeError):
     """An output folder that holds another size's or another version's results."""
+
+
+def _rows_added(have: dict, wanted: dict) -> list[str]:
+    """The rows ``wanted`` adds to the run recorded in ``have``, when that is the only difference (the same
+    version, size and every other size field; every stored row still wanted); else []."""
+    have_config, wanted_config = dict(have.get("size_config", {})), dict(wanted["size_config"])
+    have_rows, wanted_rows = have_config.pop("rows", []), wanted_config.pop("rows", [])
+    same_otherwise = (
+        have.get("benchmark_version") == wanted["benchmark_version"]
+        and have.get("size") == wanted["size"]
+        and have_config == wanted_config
+    )
+    if not same_otherwise or not set(have_rows) <= set(wanted_rows):
+        return []
+    return [r for r in wanted_rows if r not in have_rows]
 
 
 def cell_id(
@@ -48,7 +65,12 @@ class CellStore:
         wanted = json.loads(json.dumps(wanted))  # as it reads back (tuples become lists)
         if manifest.exists():
             have = json.loads(manifest.read_text())
-            if have != wanted:
+            added = _rows_added(have, wanted)
+            if added:
+                print(f"'{self.out}': rows added to size {size_name!r} since this run started: {added}")
+                have = {**wanted, "rows_added": sorted({*have.get("rows_added", []), *added})}
+                _atomic_write(manifest, have)
+            if {k: v for k, v in have.items() if k != "rows_added"} != wanted:
                 what = (
                     f"size {have.get('size')!r}"
                     if have.get("size") != size_name

@@ -48,12 +48,18 @@ LABELS = {
     "vip_paper_design_random": "ViP (Random), the paper's design",
     "vip_paper_design_oracle": "ViP (Oracle, k), the paper's design",
     "vip_agent_agnostic": "ViP (Ours), agent-agnostic video (named variant: no manipulator in either domain)",
+    "vip_workspace_clips": "ViP (Ours), workspace clips (named variant: f_theta also saw humans in the robot's "
+    "workspace)",
+    "vip_agent_agnostic_workspace_clips": "ViP (Ours), agent-agnostic video + workspace clips (two named variants)",
     "act_play": "LeRobot ACT, play data (no task: lower reference)",
     "diffusion_play": "LeRobot Diffusion, play data (no task: lower reference)",
     "act_expert": "LeRobot ACT, per-task labelled expert demos (upper reference, not zero-shot)",
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
 }
-PROMPTED = ("human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic")
+PROMPTED = (
+    "human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic",
+    "vip_workspace_clips", "vip_agent_agnostic_workspace_clips",
+)  # fmt: skip
 PAPER_DESIGN_CONTROLS = ("vip_paper_design_random", "vip_paper_design_oracle")
 REFERENCES = ("act_play", "diffusion_play", "act_expert", "diffusion_expert")  # LeRobot's policies, no prompt
 
@@ -213,10 +219,13 @@ def build_report(results: dict, out: Path) -> str:
         short = {"random_play": "random play", "vip_random": "ViP (Random)", "vip_oracle": "ViP (Oracle, k)",
                  "human_video_as_input": "human video as input", "vip_cosine": "cosine", "vip_dvd": "DVD",
                  "vip": "ours", "vip_paper_design": "ours, paper design", "vip_agent_agnostic": "ours, agent-agnostic",
+                 "vip_workspace_clips": "ours, workspace clips",
+                 "vip_agent_agnostic_workspace_clips": "ours, agent-agnostic + workspace clips",
                  "vip_paper_design_random": "Random, paper design", "vip_paper_design_oracle": "Oracle, paper design",
                  "act_play": "ACT play", "diffusion_play": "Diffusion play",
                  "act_expert": "ACT expert", "diffusion_expert": "Diffusion expert"}  # fmt: skip
-        precision_rows = [r for r in ("vip", "vip_agent_agnostic") if r in rows_run] or ["vip"]
+        precision_rows = [r for r in ("vip", "vip_agent_agnostic", "vip_agent_agnostic_workspace_clips")
+                          if r in rows_run] or ["vip"]  # fmt: skip
         header = ([short[c] for c in controls] + [f"{short[r]}, {t}" for r, t in prompted]
                   + [f"precision {short[r]} (" + " / ".join(size["tiers"]) + "), base rate"
                      for r in precision_rows])  # fmt: skip

@@ -24,6 +24,11 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | the human clips without the hand, prompts without the hand, library keys from the     |
 |                      | same play episodes rendered without the robot; the vip checkpoint itself, re-keyed    |
 |                      | (lerobot_vip.rekey_library: the key/value policy never reads its keys)                |
+| vip_workspace_clips  | a named variant (not the paper's setting): f_theta also trained on human clips filmed |
+|                      | in the robot's workspace (train_workspace, the training hands; the prompts stay       |
+|                      | held out), the same play episodes re-embedded by it as the vip checkpoint's keys      |
+| vip_agent_agnostic_workspace_clips | both named variants together: the workspace clips and the     |
+|                      | agent-agnostic frames (hand-free clips, prompts and robot-free library)                |
 | k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts, the paper's tasks   |
 |                      | (cells vip_k<k>)                                                                    |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
@@ -59,7 +64,8 @@ EVAL_SEED = 1_000_000
 # rows measured on the ViP checkpoint trained on the play data (vip_cosine and vip_agent_agnostic on it with
 # other retrieval keys when it is key/value), and every row that needs that play data
 ON_VIP_CHECKPOINT = (
-    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", "vip_cosine", *TABLE_I_ROWS
+    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", "vip_cosine",
+    "vip_workspace_clips", "vip_agent_agnostic_workspace_clips", *TABLE_I_ROWS,
 )  # fmt: skip
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 # rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
@@ -73,6 +79,9 @@ ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkp
     "vip_agent_agnostic": {},
 }
 AGENT_AGNOSTIC = "agent_agnostic"  # the named variant's artifacts carry this suffix
+WORKSPACE_CLIPS = "workspace_clips"  # and those of the workspace-clips variant
+# rows that need the hand-free human clips, prompts and robot-free play library
+AGENT_AGNOSTIC_ROWS = ("vip_agent_agnostic", "vip_agent_agnostic_workspace_clips")
 
 
 def eval_seed(variant: int, task_index: int) -> int:
@@ -107,7 +116,7 @@ class Benchmark:
             if self.wants("random_play"):
                 self.random_play(variant)
         human_aa = None
-        if self.wants("vip_agent_agnostic"):
+        if any(map(self.wants, AGENT_AGNOSTIC_ROWS)):
             human_aa = stages.human_videos(
                 self.out,
                 size.human_clips_per_class,
@@ -115,6 +124,12 @@ class Benchmark:
                 size.variants,
                 agent_agnostic=True,
             )
+        # the workspace-clips variants' encoder data: {row: human dataset with a train_workspace split}
+        human_wc = {
+            row: stages.human_videos(self.out, size.human_clips_per_class, size.prompts_per_task, size.variants,
+                                     agent_agnostic=row in AGENT_AGNOSTIC_ROWS, workspace_clips=True)
+            for row in ("vip_workspace_clips", "vip_agent_agnostic_workspace_clips") if self.wants(row)
+        }  # fmt: skip
         for seed in size.seeds:
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
             encoders_aa = human_aa and stages.encoders(
@@ -125,13 +140,19 @@ class Benchmark:
                 size.encoder_args,
                 name=f"encoders_{AGENT_AGNOSTIC}",
             )
+            encoders_wc = {
+                row: stages.encoders(self.out, data, seed, size.encoder_epochs,
+                                     (*size.encoder_args, "--include-workspace-train"),
+                                     name="encoders_" + row.removeprefix("vip_"))
+                for row, data in human_wc.items()
+            }  # fmt: skip
             for variant in size.variants:
                 prompts = self.prompt_sets(human, variant)
                 agent_agnostic = human_aa and (
                     encoders_aa,
                     self.prompt_sets(human_aa, variant, AGENT_AGNOSTIC),
                 )
-                self.variant_seed(variant, seed, encoders, prompts, human, agent_agnostic)
+                self.variant_seed(variant, seed, encoders, prompts, human, agent_agnostic, encoders_wc)
         return self.store.all_cells()
 
     def prompt_sets(self, human: Path, variant: int, suffix: str | None = None) -> dict[str, Path]:
@@ -146,8 +167,10 @@ class Benchmark:
 
     def variant_seed(
         self, variant: int, seed: int, encoders: Path, prompts: dict[str, Path], human: Path,
-        agent_agnostic: tuple[Path, dict[str, Path]] | None = None,
+        agent_agnostic: tuple[Path, dict[str, Path]] | None = None, encoders_wc: dict[str, Path] | None = None,
     ) -> None:  # fmt: skip
+        """Every cell of one (variant, seed). ``agent_agnostic``: the hand-free encoders and prompt sets;
+        ``encoders_wc``: {workspace-clips row: its encoders}."""
         size, folder = self.size, self.out / f"s{seed}" / f"v{variant}"
         logs = self.out / "logs" / f"s{seed}_v{variant}"
         if any(self.wants(r) for r in ON_PLAY_DATA):
@@ -181,9 +204,17 @@ class Benchmark:
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
             design = policy.retrieval.design
             policy.close()
-            if agent_agnostic is not None:
+            if agent_agnostic is not None and self.wants("vip_agent_agnostic"):
                 self.rekeyed_cells("vip_agent_agnostic", folder, logs, checkpoint, design, variant, seed,
                                    agent_agnostic[0] / "vip", agent_agnostic[1], agent_agnostic=True)  # fmt: skip
+            for row, encoders_row in (encoders_wc or {}).items():
+                # the same episodes' keys re-embedded by the workspace-clips encoder, not rendered again
+                hand_free = row in AGENT_AGNOSTIC_ROWS
+                source = (
+                    self.play_agent_agnostic(folder, logs, variant, agent_agnostic[0]) if hand_free else play
+                )
+                self.rekeyed_cells(row, folder, logs, checkpoint, design, variant, seed, encoders_row / "vip",
+                                   agent_agnostic[1] if hand_free else prompts, keys_from=source)  # fmt: skip
             if self.wants("vip_cosine") and design == "key_value":
                 self.rekeyed_cells("vip_cosine", folder, logs, checkpoint, design, variant, seed,
                                    encoders / "backbone_cosine", prompts)  # fmt: skip
@@ -267,23 +298,32 @@ class Benchmark:
     # --- training -----------------------------------------------------------------------------------
     def rekeyed_cells(
         self, row: str, folder: Path, logs: Path, checkpoint: Path, design: str, variant: int, seed: int,
-        encoder: Path, prompts: dict[str, Path], agent_agnostic: bool = False,
+        encoder: Path, prompts: dict[str, Path], agent_agnostic: bool = False, keys_from: Path | None = None,
     ) -> None:  # fmt: skip
         """A row that differs from ``vip`` in its retrieval keys only: the same play episodes embedded by
         ``encoder`` (rendered without the robot for the agent-agnostic variant, embedded by the encoder trained
         on the hand-free human clips) put into the trained checkpoint as its keys (the key/value policy never
         reads them, so no retraining), prompted by ``prompts``. ``vip_cosine``: the backbone's own features,
-        cosine in representation space; ``vip_agent_agnostic``: the named variant."""
+        cosine in representation space; ``vip_agent_agnostic``: the named variant. ``keys_from``: the keys
+        dataset is this already built library (``play`` or ``play_agent_agnostic``) re-embedded by ``encoder``
+        instead of rendered again (the workspace-clips rows)."""
         if design != "key_value":
             print(f"{row}: skipped, the vip checkpoint uses the {design!r} design (its policy reads "
                   "the keys, so they cannot be replaced without retraining)")  # fmt: skip
             return
         size = self.size
-        suffix = AGENT_AGNOSTIC if agent_agnostic else row.removeprefix("vip_")
-        play = stages.lerobot_dataset(
-            folder / f"play_{suffix}", logs / f"play_{suffix}.log", variant, size.play_episodes,
-            size.image_size, encoder=encoder, agent_agnostic=agent_agnostic,
-        )  # fmt: skip
+        suffix = row.removeprefix("vip_")
+        if keys_from is not None:
+            play = stages.reembedded_dataset(
+                folder / f"play_{suffix}", keys_from, encoder, logs / f"play_{suffix}.log"
+            )
+        elif agent_agnostic:
+            play = self.play_agent_agnostic(folder, logs, variant, encoder.parent)
+        else:
+            play = stages.lerobot_dataset(
+                folder / f"play_{suffix}", logs / f"play_{suffix}.log", variant, size.play_episodes,
+                size.image_size, encoder=encoder,
+            )  # fmt: skip
         rekeyed = stages.rekeyed_checkpoint(
             folder / row, checkpoint, play, encoder, logs / f"rekey_{suffix}.log"
         )
@@ -292,6 +332,15 @@ class Benchmark:
         self.separability_cell(row, policy, outcomes, variant, seed)
         self.prompted_cells(row, policy, outcomes, variant, seed, prompts, {})
         policy.close()
+
+    def play_agent_agnostic(self, folder: Path, logs: Path, variant: int, encoders_aa: Path) -> Path:
+        """The play episodes of ``folder/play`` rendered without the robot, embedded by the hand-free f_theta
+        (``encoders_aa/vip``): the agent-agnostic rows' library."""
+        size = self.size
+        return stages.lerobot_dataset(
+            folder / f"play_{AGENT_AGNOSTIC}", logs / f"play_{AGENT_AGNOSTIC}.log", variant, size.play_episodes,
+            size.image_size, encoder=encoders_aa / "vip", agent_agnostic=True,
+        )  # fmt: skip
 
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:
         return stages.lerobot_train(

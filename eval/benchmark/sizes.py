@@ -131,6 +131,8 @@ ALL_ROWS: tuple[str, ...] = (
     "vip",
     "vip_paper_design",
     "vip_agent_agnostic",
+    "vip_workspace_clips",
+    "vip_agent_agnostic_workspace_clips",
     "k_ablation",
     "act_play",
     "diffusion_play",
@@ -149,6 +151,9 @@ TABLE_I_ROWS: dict[str, str] = {
 TABLE_I_DEMO_VARIANTS: tuple[int, ...] = (1, 4)
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
 EXPENSIVE_ROWS: tuple[str, ...] = ("vip_cosine", "diffusion_play", "act_expert", "diffusion_expert")
+# The named workspace-clips variants: human clips filmed in the robot's workspace join the encoder's training (two
+# more human builds and two encoders per seed, ~8 min at the demo's size): measured by the smoke and full sizes.
+WORKSPACE_CLIPS_ROWS: tuple[str, ...] = ("vip_workspace_clips", "vip_agent_agnostic_workspace_clips")
 
 SIZES: dict[str, BenchmarkSize] = {
     "smoke": BenchmarkSize(
@@ -191,7 +196,7 @@ SIZES: dict[str, BenchmarkSize] = {
         image_size=96,
         train_steps=2000,
         batch_size=32,
-        rows=tuple(r for r in ALL_ROWS if r not in EXPENSIVE_ROWS),
+        rows=tuple(r for r in ALL_ROWS if r not in EXPENSIVE_ROWS + WORKSPACE_CLIPS_ROWS),
         k_ablation=("1", "5%"),
         expert_episodes=0,
         robot_demos_per_task=10,

@@ -10,13 +10,21 @@ Layout under ``--out`` (s = training seed, v = variant):
     prompts/<tier>_v<v>.json     prompt sets of held-out human clips (+ the .npy clips)
     human_agent_agnostic/        the same clips without the hand (the agent-agnostic variant's row only)
     prompts_agent_agnostic/      its prompt sets
+    human_workspace_clips/       the same training clips plus human clips filmed in the robot's workspace
+                                 (train_workspace; the workspace-clips rows only; no prompts)
+    human_agent_agnostic_workspace_clips/  the same without the hand
     s<s>/encoders/               train_encoder output: vip/ (f_theta, SupCon), backbone_cosine/, dvd/, ...
     s<s>/encoders_agent_agnostic/  the same trained on human_agent_agnostic/
+    s<s>/encoders_workspace_clips/, encoders_agent_agnostic_workspace_clips/  trained on those with
+                                 --include-workspace-train
     s<s>/v<v>/play/              random-play LeRobotDataset embedded with f_theta (no task labels)
     s<s>/v<v>/play_cosine/       the same episodes embedded with backbone_cosine (the cosine row)
     s<s>/v<v>/vip_cosine/        the key/value vip checkpoint re-keyed with those embeddings (the cosine row)
     s<s>/v<v>/play_agent_agnostic/  the same episodes rendered without the robot, embedded by that encoder
     s<s>/v<v>/vip_agent_agnostic/   the vip checkpoint re-keyed with those embeddings (lerobot_vip.rekey_library)
+    s<s>/v<v>/play_workspace_clips/, play_agent_agnostic_workspace_clips/  play / play_agent_agnostic
+                                 re-embedded by the workspace-clips encoders (embed_dataset --replace-embedding)
+    s<s>/v<v>/vip_workspace_clips/, vip_agent_agnostic_workspace_clips/  the vip checkpoint re-keyed with them
     s<s>/v<v>/train_<name>/      lerobot-train outputs: vip, vip_paper_design, vip_cosine (the paper's design
                                  only), act_play, diffusion_play,
                                  act_expert_<task>, diffusion_expert_<task>
@@ -114,16 +122,25 @@ def human_videos(
     prompts_per_task: int,
     variants: tuple[int, ...],
     agent_agnostic: bool = False,
+    workspace_clips: bool = False,
 ) -> Path:
     """The generated human dataset. One variant: every in-workspace prompt is filmed in it; several: prompt
     i of a task is filmed in variant 1 + i % 4, so ``prompts_per_task`` of them per variant are made. With
-    ``agent_agnostic``: the same clips rendered without the hand, ``human_agent_agnostic/``."""
-    path = out / ("human_agent_agnostic" if agent_agnostic else "human")
+    ``agent_agnostic``: the same clips rendered without the hand, ``human_agent_agnostic/``. With
+    ``workspace_clips`` (the named variant's encoder data): the same training and validation clips, no prompts,
+    plus a train_workspace split of ``clips_per_class`` human clips per robot task filmed in the TableTop
+    scene by the training hands, ``human[_agent_agnostic]_workspace_clips/``."""
+    name = (
+        "human"
+        + ("_agent_agnostic" if agent_agnostic else "")
+        + ("_workspace_clips" if workspace_clips else "")
+    )
+    path = out / name
     if (path / "human_videos.json").exists():
         print(f"reusing {path}")
         return path
     one_variant = len(variants) == 1
-    per_task = prompts_per_task if one_variant else 4 * prompts_per_task
+    per_task = 0 if workspace_clips else prompts_per_task if one_variant else 4 * prompts_per_task
     cmd = [
         sys.executable, "-m", "dataset_builders.build_human_videos", "--out", str(path),
         "--clips-per-class", str(clips_per_class), "--prompts-per-task", str(per_task), "--workers", "2",
@@ -132,6 +149,8 @@ def human_videos(
         cmd += ["--workspace-variant", str(variants[0])]
     if agent_agnostic:
         cmd += ["--agent-agnostic"]
+    if workspace_clips:
+        cmd += ["--no-workspace-prompts", "--workspace-train-clips-per-class", str(clips_per_class)]
     run(cmd + (["--resume"] if path.exists() else []), out / "logs" / f"{path.name}.log")
     return path
 
@@ -231,6 +250,18 @@ def lerobot_dataset(
     if agent_agnostic:
         cmd += ["--agent-agnostic"]
     run(cmd, log)
+    return path
+
+
+def reembedded_dataset(path: Path, source: Path, encoder: Path, log: Path) -> Path:
+    """``source`` (an embedded LeRobotDataset) re-embedded by ``encoder`` into ``path`` (``embed_dataset
+    --replace-embedding``: the same episodes, frames decoded from its videos, no simulation); reused once
+    complete (the embedder writes a ``.partial`` folder and renames it)."""
+    if (path / "meta" / "info.json").exists():
+        print(f"reusing {path}")
+        return path
+    run([sys.executable, "-m", "dataset_builders.embed_dataset", "--repo-id", f"local/{path.name}", "--root",
+         str(source), "--encoder", str(encoder), "--output-dir", str(path), "--replace-embedding"], log)  # fmt: skip
     return path
 
 
