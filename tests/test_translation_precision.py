@@ -150,3 +150,32 @@ def test_a_window_spec_other_than_length_stride_is_refused_by_name():
     for bad in ("20-10", "20:0", "a:b"):
         with pytest.raises(ValueError, match="--windows"):
             parse_window(bad)
+
+
+def test_a_research_encoder_records_the_clips_it_saw(tmp_path):
+    """An encoder trained on cached clips (eval.bridge) says in metrics.json which caches, scenes and frames it
+    saw, so a named variant is never mistaken for the paper setting."""
+    import json
+
+    from eval.bridge.camera_before_after import record_training_data
+
+    (tmp_path / "metrics.json").write_text(json.dumps({"validation_top1": 0.5}))
+    paper = record_training_data(tmp_path, ["c/train_n100_s0.npz"], "c/validation_n12_s300000.npz", "paper")
+    assert (
+        paper["training_scenes"] == "wild only"
+        and not paper["agent_agnostic"]
+        and not paper["family_distractors"]
+    )
+    both = record_training_data(
+        tmp_path,
+        ["c/train_n100_s0_aa.npz", "c/train_workspace_n120_s800000_scene2_aa.npz"],
+        "c/v_aa.npz",
+        "x",
+    )
+    assert both["training_scenes"] == "wild+workspace (named variant)" and both["agent_agnostic"]
+    assert json.loads((tmp_path / "metrics.json").read_text())["training_caches"][1].startswith(
+        "train_workspace"
+    )
+    assert json.loads((tmp_path / "metrics.json").read_text())["validation_top1"] == 0.5  # the rest kept
+    fd = record_training_data(tmp_path, ["c/train_n100_s0_fd.npz"], "c/validation_n12_s300000_fd.npz")
+    assert fd["family_distractors"] and fd["setting"] == "x"  # an untagged call keeps the recorded setting

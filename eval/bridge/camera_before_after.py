@@ -100,8 +100,10 @@ def train_e5_recipe(
     out: Path, train_files: list, val_file: str | Path, seed: int, extra: list[str] = (), tag: str = ""
 ) -> Path:
     """The e5 recipe (conv3d on differences + the change frame, 14 epochs) on cached clips; reused when
-    ``out/metrics.json`` exists. Returns ``out``."""
+    ``out/metrics.json`` exists. Returns ``out``. Its metrics.json records what it saw (``record_training_data``),
+    also for an encoder trained before that record existed."""
     if (out / "metrics.json").is_file():
+        record_training_data(out, train_files, val_file, tag)
         return out
     train_items = [item for f in train_files for item in load_items(f)]
     cfg = parse_args(
@@ -113,8 +115,29 @@ def train_e5_recipe(
     clips = preprocess_items(train_items, ViPVideoEncoder(probe), progress=False)
     val = preprocess_items(load_items(val_file), ViPVideoEncoder(probe), progress=False)
     metrics = train_all(cfg, clips, val)
+    record_training_data(out, train_files, val_file, tag)
     print(f"[{tag} s{seed}] human validation top-1 {metrics['validation_top1']:.3f}", flush=True)
     return out
+
+
+def record_training_data(out: Path, train_files: list, val_file: str | Path, tag: str = "") -> dict:
+    """Write into ``out/metrics.json`` what an encoder trained on cached clips saw: the cache files, whether any
+    were filmed in the robot's workspace (``training_scenes``, as ``train_encoder`` records it), whether every
+    frame was hand-free (``agent_agnostic``), and the bridge setting (``setting``: the experiment's tag)."""
+    path = out / "metrics.json"
+    metrics = json.loads(path.read_text())
+    names = [Path(f).name for f in train_files]
+    workspace = any(n.startswith("train_workspace") for n in names)
+    metrics.update(
+        training_caches=names,
+        validation_cache=Path(val_file).name,
+        training_scenes="wild+workspace (named variant)" if workspace else "wild only",
+        agent_agnostic=all(Path(f).stem.endswith("_aa") for f in train_files),
+        family_distractors=all("_fd" in Path(f).stem for f in train_files if "train_workspace" not in str(f)),
+        setting=tag or metrics.get("setting", ""),
+    )
+    path.write_text(json.dumps(metrics, indent=2))
+    return metrics
 
 
 def run(recipe: str, seed: int, camera: str, root: Path) -> Path:
