@@ -12,7 +12,9 @@ of the encoder: f_theta's cosine, the backbone's cosine, the class probabilities
 the same task (chance 1/3). Wild and workspace prompts are the same people doing the same actions,
 filmed in other scenes; if a wild prompt does not find its task among the workspace clips, the loss is the
 scene, before any robot is involved. Beside it, from the runs on disk, the translation precision of both tiers
-against the robot library (k = 1%) and the human validation top-1 of the encoder.
+against the robot library (k = 1%), the human validation top-1 of the encoder, and its action classifier's top-1
+on the prompts themselves (``prompt_top1``: is a held-out wild clip, or a clip filmed in the robot's workspace,
+put into its own class of the 13).
 """
 
 # ruff: noqa: E402  (torch threads are set before the heavy imports)
@@ -72,6 +74,18 @@ def cross_scene_precision(scores: np.ndarray, wild_tasks, workspace_tasks, k: in
     return {t: float(hits[np.asarray(wild_tasks) == t].mean()) for t in sorted(set(wild_tasks))}
 
 
+def prompt_top1(probs: np.ndarray, tasks, classes: list[str]) -> dict:
+    """{task: share of its prompts whose most probable class (probs (P, C), in ``classes`` order) is the
+    task's own human class}."""
+    from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
+
+    predicted = np.asarray(classes)[probs.argmax(1)]
+    tasks = np.asarray(tasks)
+    return {
+        t: float((predicted[tasks == t] == ROBOT_TASK_CLASSES[t]).mean()) for t in sorted(set(tasks.tolist()))
+    }
+
+
 def translation_precision(runs: Path, setting: str, similarity: str, seed: int, variant: int) -> dict:
     """{tier: {task: precision}} against the robot library from the run on disk (vip and dvd were measured)."""
     path = runs / f"e5_s{seed}_v{variant}.json"
@@ -94,7 +108,8 @@ def main() -> None:
             if not (enc / "metrics.json").is_file():
                 print(f"{enc} missing: {setting} seed {seed} skipped")
                 continue
-            top1 = json.loads((enc / "metrics.json").read_text())["validation_top1"]
+            metrics = json.loads((enc / "metrics.json").read_text())
+            top1, classes = metrics["validation_top1"], metrics["classes"]
             for sim in load_similarities(enc, list(SIMILARITIES)):
                 for variant in (1, 2, 3, 4):
                     wild, workspace = paper_setting_prompts(variant, suffix)
@@ -104,6 +119,11 @@ def main() -> None:
                     cells.append({"setting": setting, "similarity": sim.name, "seed": seed, "variant": variant,
                                   "human_validation_top1": top1, "wild_to_workspace_humans": human,
                                   "to_robot_library": robot})  # fmt: skip
+                    if sim.name == "class_probs":  # the classifier's own verdict on each prompt
+                        cells[-1]["prompt_top1"] = {
+                            tier: prompt_top1(np.asarray(sim.embed(p.videos)), p.tasks, classes)
+                            for tier, p in (("wild", wild), ("workspace", workspace))
+                        }
                     print(setting, sim.name, seed, variant, {t[:6]: round(p, 2) for t, p in human.items()})
     summary = {}
     for setting in ENCODERS:
@@ -116,6 +136,8 @@ def main() -> None:
                 **{f"{tier}_to_robot": _mean([p for c in mine for p in c["to_robot_library"].get(tier, {}).values()])
                    for tier in ("wild", "workspace")},
                 "human_validation_top1": _mean([c["human_validation_top1"] for c in mine]),
+                **{f"prompt_top1_{tier}": _mean([p for c in mine for p in c["prompt_top1"][tier].values()])
+                   for tier in ("wild", "workspace") if all("prompt_top1" in c for c in mine)},
             }  # fmt: skip
     out = {"description": __doc__.strip().split("\n\n")[-1].replace("\n", " "), "k": K, "chance": 1 / 3,
            "summary": summary, "cells": cells, **provenance("eval.bridge.scene_gap", [])}  # fmt: skip
