@@ -2,6 +2,8 @@
 (issue 10 diagnostic; the paper setting's encoders, nothing trained here).
 
     python -m eval.bridge.workspace_camera     # -> docs/results/workspace_camera.json
+    python -m eval.bridge.workspace_camera --elevation 65 --robot-library 1000   # + a library filmed from there
+    #  -> docs/results/workspace_camera_e65.json
 
 Every TableTop camera stands 46-63 degrees off the table's forward axis (``scene.py``), so a cup pushed forward
 moves mostly sideways in the image while its human class is "Moving something away from the camera", and the
@@ -11,12 +13,19 @@ from variant 1's own camera and from a camera behind the robot's base looking al
 camera, as DVD's cam0; the same distance, elevation and field of view). For each, under the paper's e5 encoders
 (both training seeds): the classifier's top-1 on the prompts, and the first hop (a wild prompt's 5 nearest
 workspace prompts that show its task, chance 1/3). Only the camera differs between the two sets.
+
+``--elevation DEG`` raises the behind camera on the same distance (at variant 1's own 31 degrees the robot's arm
+hides the mug and the faucet at the start pose; from 65 degrees it hides nothing, ``eval.camera_visibility``), and
+``--robot-library N`` also films N random-play episodes of variant 1 (seeds 0..N-1) from each camera and measures
+the translation precision of both prompt tiers against them (k = 1%, the ViP and DVD similarities): the paper
+setting's whole bridge on the other camera, beside variant 1's own (its cached library).
 """
 
 # ruff: noqa: E402  (torch threads are set before the heavy imports)
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 from pathlib import Path
@@ -31,7 +40,7 @@ from dataset_builders.human_videos.workspace import generate_workspace_clip
 from eval.bridge.scene_gap import K, cross_scene_precision, prompt_top1
 from eval.bridge.temporal_focus import encoder_dir, paper_setting_prompts
 from eval.provenance import provenance
-from eval.translation_precision import PromptVideos, load_similarities
+from eval.translation_precision import PromptVideos, build_play_library, evaluate, load_similarities
 from lerobot_vip.envs.tabletop import scene as tt
 from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 
@@ -43,12 +52,16 @@ SEED0 = (
 )
 
 
-def behind_camera(spec: tt.VariantSpec) -> tt.VariantSpec:
+def behind_camera(spec: tt.VariantSpec, elevation: float | None = None) -> tt.VariantSpec:
     """``spec`` with its camera moved behind the robot's base (-y), looking along +y at the same target from the
-    same distance and elevation: the table's forward axis is the camera's depth axis."""
+    same distance and (unless ``elevation``, degrees above the horizontal, is given) the same elevation: the
+    table's forward axis is the camera's depth axis."""
     pos, target = np.asarray(spec.camera_pos, float), np.asarray(spec.camera_target, float)
     offset = pos - target
     horizontal, height = float(np.hypot(offset[0], offset[1])), float(offset[2])
+    if elevation is not None:
+        distance = float(np.linalg.norm(offset))
+        horizontal, height = distance * np.cos(np.radians(elevation)), distance * np.sin(np.radians(elevation))
     moved = (float(target[0]), float(target[1] - horizontal), float(target[2] + height))
     return dataclasses.replace(spec, camera_pos=moved)
 
@@ -66,41 +79,67 @@ def workspace_prompts(variant: int) -> PromptVideos:
     return PromptVideos(videos, tasks, f"workspace_v{variant}")
 
 
-def main() -> None:
-    original = tt.VARIANTS[1]
-    sets = {"variant_1_camera": workspace_prompts(1)}
-    tt.VARIANTS[1] = behind_camera(original)
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--elevation", type=float, default=None, help="of the behind camera (default: v1's)")
+    parser.add_argument("--robot-library", type=int, default=0, help="also N play episodes from each camera")
+    args = parser.parse_args(argv)
+    tag = "" if args.elevation is None else f"_e{args.elevation:g}"
+    original, behind = tt.VARIANTS[1], behind_camera(tt.VARIANTS[1], args.elevation)
+    sets, libraries = {"variant_1_camera": workspace_prompts(1)}, {}
+    if args.robot_library:
+        libraries["variant_1_camera"] = build_play_library(1, args.robot_library, 0, (96, 96))
+    tt.VARIANTS[1] = behind
     try:
         sets["behind_the_robot"] = workspace_prompts(1)
+        if args.robot_library:  # cached apart: the library's file name does not know the camera
+            libraries["behind_the_robot"] = build_play_library(
+                1, args.robot_library, 0, (96, 96), cache_dir=f"outputs/libraries_behind_camera{tag}"
+            )
     finally:
         tt.VARIANTS[1] = original
-    np.savez_compressed("outputs/exp/workspace_camera_prompts.npz",
-                        **{name: np.stack(p.videos) for name, p in sets.items()})  # fmt: skip
     wild, _ = paper_setting_prompts(1)
     cells = []
     for seed in (0, 1):
         enc = encoder_dir(seed)
         classes = json.loads((enc / "metrics.json").read_text())["classes"]
-        sims = {s.name: s for s in load_similarities(enc, ["vip", "class_probs"])}
+        sims = {s.name: s for s in load_similarities(enc, ["vip", "class_probs", "dvd"])}
         for name, prompts in sets.items():
             probs = np.asarray(sims["class_probs"].embed(prompts.videos))
             vip = sims["vip"]
             scores = vip.scores(vip.embed(wild.videos), vip.embed(prompts.videos))
-            cells.append({"camera": name, "seed": seed,
-                          "prompt_top1": prompt_top1(probs, prompts.tasks, classes),
-                          "wild_to_workspace_humans": cross_scene_precision(scores, wild.tasks, prompts.tasks, K),
-                          "predicted": [classes[i] for i in probs.argmax(1)]})  # fmt: skip
-            print(
-                name,
-                seed,
-                {t[:6]: round(v, 2) for t, v in cells[-1]["prompt_top1"].items()},
-                {t[:6]: round(v, 2) for t, v in cells[-1]["wild_to_workspace_humans"].items()},
-                flush=True,
-            )
+            cell = {"camera": name, "seed": seed, "prompt_top1": prompt_top1(probs, prompts.tasks, classes),
+                    "wild_to_workspace_humans": cross_scene_precision(scores, wild.tasks, prompts.tasks, K),
+                    "predicted": [classes[i] for i in probs.argmax(1)]}  # fmt: skip
+            if name in libraries:  # the whole bridge: both prompt tiers against this camera's robot library
+                cell["to_robot_library"] = robot_precision(
+                    [sims["vip"], sims["dvd"]],
+                    libraries[name],
+                    [wild, dataclasses.replace(prompts, tier="workspace")],
+                )
+            cells.append(cell)
+            print(name, seed, {t[:6]: round(v, 2) for t, v in cell["prompt_top1"].items()},
+                  {t[:6]: round(v, 2) for t, v in cell["wild_to_workspace_humans"].items()},
+                  {sim: {tier: {t[:6]: round(c["lift"], 1) for t, c in x.items()} for tier, x in v.items()}
+                   for sim, v in cell.get("to_robot_library", {}).items()}, flush=True)  # fmt: skip
     out = {"description": __doc__.strip().split("\n\n")[1].replace("\n", " "), "k": K, "chance": 1 / 3,
-           "camera_behind": behind_camera(original).camera_pos, "camera_variant_1": original.camera_pos,
-           "cells": cells, **provenance("eval.bridge.workspace_camera", [])}  # fmt: skip
-    RESULTS.write_text(json.dumps(out, indent=1))
+           "camera_behind": behind.camera_pos, "camera_variant_1": original.camera_pos,
+           "robot_library": args.robot_library, "cells": cells,
+           **provenance("eval.bridge.workspace_camera", argv)}  # fmt: skip
+    RESULTS.with_name(RESULTS.stem + tag + ".json").write_text(json.dumps(out, indent=1))
+
+
+def robot_precision(sims: list, library, prompt_sets: list[PromptVideos]) -> dict:
+    """{similarity: {tier: {task: precision, base rate, lift}}} at k = 1% of ``library``."""
+    result = evaluate(sims, [library], prompt_sets, progress=False)
+    return {
+        sim: {tier: {t: {key: c[key] for key in ("precision", "base_rate", "lift")}
+                     for t, c in per_tier.items() if isinstance(c, dict)}
+              for tier, per_tier in per_library[library.name].items() if isinstance(per_tier, dict)}
+        for sim, per_library in result.items()
+    }  # fmt: skip
 
 
 if __name__ == "__main__":
