@@ -56,7 +56,13 @@ import torch
 
 from eval.benchmark import stages
 from eval.benchmark.cells import CellStore, cell_id
-from eval.benchmark.sizes import HELD_OUT_TASKS, TABLE_I_DEMO_VARIANTS, TABLE_I_ROWS, BenchmarkSize
+from eval.benchmark.sizes import (
+    HELD_OUT_TASKS,
+    TABLE_I_DEMO_VARIANTS,
+    TABLE_I_ROWS,
+    WORKSPACE_CLIPS_ROWS,
+    BenchmarkSize,
+)
 from eval.policy_ceiling import condition_rows, library_outcomes
 from eval.rollouts import SavedPolicy
 
@@ -79,7 +85,6 @@ ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkp
     "vip_agent_agnostic": {},
 }
 AGENT_AGNOSTIC = "agent_agnostic"  # the named variant's artifacts carry this suffix
-WORKSPACE_CLIPS = "workspace_clips"  # and those of the workspace-clips variant
 # rows that need the hand-free human clips, prompts and robot-free play library
 AGENT_AGNOSTIC_ROWS = ("vip_agent_agnostic", "vip_agent_agnostic_workspace_clips")
 
@@ -128,7 +133,7 @@ class Benchmark:
         human_wc = {
             row: stages.human_videos(self.out, size.human_clips_per_class, size.prompts_per_task, size.variants,
                                      agent_agnostic=row in AGENT_AGNOSTIC_ROWS, workspace_clips=True)
-            for row in ("vip_workspace_clips", "vip_agent_agnostic_workspace_clips") if self.wants(row)
+            for row in WORKSPACE_CLIPS_ROWS if self.wants(row)
         }  # fmt: skip
         for seed in size.seeds:
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
@@ -210,9 +215,9 @@ class Benchmark:
             for row, encoders_row in (encoders_wc or {}).items():
                 # the same episodes' keys re-embedded by the workspace-clips encoder, not rendered again
                 hand_free = row in AGENT_AGNOSTIC_ROWS
-                source = (
-                    self.play_agent_agnostic(folder, logs, variant, agent_agnostic[0]) if hand_free else play
-                )
+                source = play
+                if hand_free and design == "key_value":  # (rekeyed_cells skips the paper's design)
+                    source = self.play_agent_agnostic(folder, logs, variant, agent_agnostic[0])
                 self.rekeyed_cells(row, folder, logs, checkpoint, design, variant, seed, encoders_row / "vip",
                                    agent_agnostic[1] if hand_free else prompts, keys_from=source)  # fmt: skip
             if self.wants("vip_cosine") and design == "key_value":
