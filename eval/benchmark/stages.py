@@ -255,7 +255,7 @@ def lerobot_dataset(
 
 def reembedded_dataset(path: Path, source: Path, encoder: Path, log: Path) -> Path:
     """``source`` (an embedded LeRobotDataset) re-embedded by ``encoder`` into ``path`` (``embed_dataset
-    --replace-embedding``: the same episodes, frames decoded from its videos, no simulation); reused once
+    --replace-embedding``: the same episodes, their stored frames, no simulation); reused once
     complete (the embedder writes a ``.partial`` folder and renames it)."""
     if (path / "meta" / "info.json").exists():
         print(f"reusing {path}")
