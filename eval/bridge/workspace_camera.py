@@ -4,6 +4,7 @@
     python -m eval.bridge.workspace_camera     # -> docs/results/workspace_camera.json
     python -m eval.bridge.workspace_camera --elevation 65 --robot-library 1000   # + a library filmed from there
     #  -> docs/results/workspace_camera_e65.json
+    python -m eval.bridge.workspace_camera --directions   # each camera's view of the directional tasks
 
 Every TableTop camera stands 46-63 degrees off the table's forward axis (``scene.py``), so a cup pushed forward
 moves mostly sideways in the image while its human class is "Moving something away from the camera", and the
@@ -61,9 +62,49 @@ def behind_camera(spec: tt.VariantSpec, elevation: float | None = None) -> tt.Va
     horizontal, height = float(np.hypot(offset[0], offset[1])), float(offset[2])
     if elevation is not None:
         distance = float(np.linalg.norm(offset))
-        horizontal, height = distance * np.cos(np.radians(elevation)), distance * np.sin(np.radians(elevation))
+        horizontal, height = (
+            distance * np.cos(np.radians(elevation)),
+            distance * np.sin(np.radians(elevation)),
+        )
     moved = (float(target[0]), float(target[1] - horizontal), float(target[2] + height))
     return dataclasses.replace(spec, camera_pos=moved)
+
+
+def image_direction(spec: tt.VariantSpec, point, delta) -> dict:
+    """Where a table displacement ``delta`` (3,) at ``point`` (3,) goes in ``spec``'s camera (pinhole, up = world
+    z): its angle in the image (0 = to the right, 90 = up, degrees) and the share of the motion along the
+    camera's depth axis (1 = straight away from the camera, -1 = towards it)."""
+    pos, target = np.asarray(spec.camera_pos, float), np.asarray(spec.camera_target, float)
+    forward = (target - pos) / np.linalg.norm(target - pos)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    a, b = np.asarray(point, float), np.asarray(point, float) + np.asarray(delta, float)
+
+    def project(x: np.ndarray) -> np.ndarray:
+        v = x - pos
+        return np.array([v @ right, v @ up]) / (v @ forward)
+
+    du, dv = project(b) - project(a)
+    move = np.asarray(delta, float) / np.linalg.norm(delta)
+    return {
+        "image_angle": round(float(np.degrees(np.arctan2(dv, du))), 1),
+        "depth_share": round(float(move @ forward), 2),
+    }
+
+
+def task_directions() -> dict:
+    """{variant: {push_cup_forward: the mug moved +y, turn_faucet_right: the lever tip moved +x}} in each
+    variant's camera (``image_direction``): what the camera-relative human classes see of the table-relative
+    tasks ("Moving something away from the camera" wants depth_share near 1; "left to right" an image angle
+    near 0)."""
+    out = {}
+    for v, spec in tt.VARIANTS.items():
+        mug = (*spec.mug_xy, 0.05)
+        faucet = (*spec.faucet_xy, 0.12)
+        out[v] = {"push_cup_forward": image_direction(spec, mug, (0, 0.05, 0)),
+                  "turn_faucet_right": image_direction(spec, faucet, (0.05, 0, 0))}  # fmt: skip
+    return out
 
 
 def workspace_prompts(variant: int) -> PromptVideos:
@@ -85,7 +126,15 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--elevation", type=float, default=None, help="of the behind camera (default: v1's)")
     parser.add_argument("--robot-library", type=int, default=0, help="also N play episodes from each camera")
+    parser.add_argument(
+        "--directions",
+        action="store_true",
+        help="only print where each variant's camera sees the directional tasks",
+    )
     args = parser.parse_args(argv)
+    if args.directions:
+        print(json.dumps(task_directions(), indent=1))
+        return
     tag = "" if args.elevation is None else f"_e{args.elevation:g}"
     original, behind = tt.VARIANTS[1], behind_camera(tt.VARIANTS[1], args.elevation)
     sets, libraries = {"variant_1_camera": workspace_prompts(1)}, {}
