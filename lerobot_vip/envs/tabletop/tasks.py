@@ -10,14 +10,16 @@ task                      success (``d`` = change from the first state, over the
 ========================  ==========================================================================
 close_drawer              ``|drawer(T)| < 0.05`` at the last state (DVD; the drawer starts at -0.07)
 open_drawer               ``drawer(T) - drawer(0) < -0.03`` (pulled out 3 cm further)
-push_cup_forward          ``max_t dy > 0.03`` and ``max_t |dx| < 0.05`` (away from the camera)
-push_cup_left             ``max_t -dx > 0.03`` and ``max_t |dy| < 0.05`` (the camera's left, -x)
+push_cup_forward          ``max_t dy > 0.03`` and ``max_t |dx| < 0.05`` (+y, towards the machine)
+push_cup_left             ``max_t -dx > 0.03`` and ``max_t |dy| < 0.05`` (-x, the robot's left)
 turn_faucet_right         ``min_t d(faucet angle) < -0.01`` (lever tip towards +x)
 turn_faucet_left          ``max_t d(faucet angle) > 0.01``
 ========================  ==========================================================================
 
-Directions are in the world frame of variant 1's camera (x to its right, y away from it); they do
-not change with the viewpoint of variant 3. The drawer joint is 0 when closed and negative when
+Directions are in the table's world frame (x to the robot's right, y away from the robot, towards the
+coffee machine), the same in every variant. Scene version 1's top-down cameras looked along +y, so there
+they were also the camera's "away" and "left"; each oblique camera of scene version 2 sees them at its own
+angle (``python -m eval.bridge.workspace_camera --directions``: variant 1 sees +y mostly as rightwards). The drawer joint is 0 when closed and negative when
 open; the faucet joint turns about -z, so turning right is negative, as in DVD.
 
 The state a test reads is ``environment_state`` (the env observation), a float vector laid out as
