@@ -41,8 +41,14 @@ K = 10
 
 def mug_paths(root: str) -> list[np.ndarray]:
     """Per episode, the mug's table-plane position at every frame ((T, 2) each) from a play dataset."""
+    files = sorted(Path(root).glob("data/*/*.parquet"))
+    if not files:
+        raise FileNotFoundError(
+            f"No play dataset at '{root}': build it with `python -m dataset_builders.build_play_dataset --out {root} "
+            "--variant V --episodes 1000 --seed 0` (the seeds of the cached library)."
+        )
     index, xy = [], []
-    for f in sorted(Path(root).glob("data/*/*.parquet")):
+    for f in files:
         table = pq.read_table(f, columns=["episode_index", "observation.environment_state"])
         index.append(table.column("episode_index").to_numpy())
         xy.append(
