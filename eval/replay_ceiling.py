@@ -14,6 +14,17 @@ evaluation seed ``--seed + i`` (the seeds ``eval.policy_ceiling`` uses), two way
 
 Success is the simulator's test, as in every other table. The rates bound ViP (Oracle, 1) for any policy that
 reproduces the episode it is handed; beating them takes a policy that reacts to the objects.
+
+Two more modes (``--modes``) ask what the key/value design's value is worth by itself, with no policy:
+
+- ``plan``: one positive's v^r (its ``observation.state`` resampled to ``--value-points`` frames, the
+  checkpoint's ``value_points``) tracked in closed loop: the end-effector target is driven along the
+  time-interpolated plan, the gripper set to the plan's sign;
+- ``mean_plan``: the same with the mean of ``--k`` positives' plans (ViP (Oracle, k)'s aggregate: what the
+  policy is handed at precision 1), drawn per evaluation episode.
+
+If ``mean_plan`` succeeds far more often than the policy's ViP (Oracle, k), the policy's following is short;
+if not, the aggregate plan itself is.
 """
 
 from __future__ import annotations
@@ -27,6 +38,8 @@ from tqdm import tqdm
 
 from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
 from eval.provenance import provenance, write_result
+
+MODES = ("open_loop", "keypoints", "plan", "mean_plan")
 
 
 def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
@@ -73,10 +86,31 @@ def replay(env, episode: dict[str, np.ndarray], seed: int, mode: str, segment_le
         policy.keypoints = np.stack(ends)
         policy.gripper = actions[::segment_length, 3][:n]
     else:
-        raise ValueError(f"mode={mode!r}: use 'open_loop' or 'keypoints'.")
+        raise ValueError(f"mode={mode!r}: use 'open_loop' or 'keypoints' (plans: track_plan).")
     info = {}
     for _ in range(len(actions)):
         obs, _, terminated, truncated, info = env.step(policy(obs))
+        if terminated or truncated:
+            break
+    return bool(info.get("is_success"))
+
+
+def track_plan(env, plan: np.ndarray, seed: int, steps: int) -> bool:
+    """Drive the end-effector along ``plan`` ((P, 4): xyz and gripper at P evenly spaced times over ``steps``).
+
+    At step t the mocap target is sent towards the plan's position at time t + 1 (one step ahead: the hand lags
+    its target), |action| <= 1 as the policy's; the gripper command is the sign of the plan's gripper there.
+    """
+    from lerobot_vip.envs.tabletop.tabletop_env import ACTION_SCALE
+
+    env.reset(seed=seed)
+    times = np.linspace(0.0, steps, len(plan))
+    info = {}
+    for t in range(steps):
+        goal = np.array([np.interp(t + 1, times, plan[:, j]) for j in range(3)])
+        grip = 1.0 if np.interp(t + 1, times, plan[:, 3]) >= 0 else -1.0
+        xyz = np.clip((goal - env.target_pos) / ACTION_SCALE, -1.0, 1.0)
+        _, _, terminated, truncated, info = env.step(np.append(xyz, grip))
         if terminated or truncated:
             break
     return bool(info.get("is_success"))
@@ -88,29 +122,53 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
     p.add_argument("--episodes", type=int, default=40, help="positives replayed per task")
     p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--modes", nargs="+", default=["open_loop", "keypoints"], choices=MODES)
+    p.add_argument("--k", type=int, default=30, help="positives averaged per episode (mean_plan)")
+    p.add_argument(
+        "--value-points", type=int, default=13, help="frames per plan (the checkpoint's value_points)"
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
 
     from dataset_builders.build_play_dataset import load_episode_outcomes
     from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+    from lerobot_vip.episode_values import resample_trajectory
 
     outcomes = load_episode_outcomes(args.dataset)
     recorded = load_episodes(args.dataset)
     cells = []
     for task in args.tasks:
-        positives = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]][: args.episodes]
+        all_positives = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]]
+        positives = all_positives[: args.episodes]
         if not positives:
             sys.exit(f"No episode of '{args.dataset}' does {task}: nothing to replay.")
+        if "mean_plan" in args.modes and len(all_positives) < args.k:
+            sys.exit(
+                f"'{args.dataset}' has {len(all_positives)} episodes that do {task}, fewer than --k {args.k}."
+            )
+        plans = {
+            e: resample_trajectory(recorded[e]["state"], args.value_points) for e in all_positives
+        }  # e -> (P, 4), the key/value design's v^r before g_psi
         env = TableTopEnv(task=task, variant=outcomes["variant"], obs_type="state")
-        for mode in ("open_loop", "keypoints"):
-            wins = [
-                replay(env, recorded[e], args.seed + i, mode)
-                for i, e in enumerate(tqdm(positives, desc=f"{task} {mode}", unit="ep", leave=False))
-            ]
+        steps = len(recorded[positives[0]]["actions"])
+        for mode in args.modes:
+            rng = np.random.default_rng(args.seed)  # the same draws for every task's run of a mode
+            wins = []
+            for i, e in enumerate(tqdm(positives, desc=f"{task} {mode}", unit="ep", leave=False)):
+                if mode == "plan":
+                    wins.append(track_plan(env, plans[e], args.seed + i, steps))
+                elif mode == "mean_plan":
+                    drawn = rng.choice(all_positives, size=args.k, replace=False)
+                    mean = np.mean([plans[d] for d in drawn], axis=0)
+                    wins.append(track_plan(env, mean, args.seed + i, steps))
+                else:
+                    wins.append(replay(env, recorded[e], args.seed + i, mode))
             rate = float(np.mean(wins))
             se = float(np.sqrt(rate * (1 - rate) / len(wins)))
             cells.append(
                 {"task": task, "mode": mode, "success": rate, "binomial_se": se, "episodes": len(wins)}
+                | ({"k": args.k} if mode == "mean_plan" else {})
+                | ({"value_points": args.value_points} if mode in ("plan", "mean_plan") else {})
             )
             print(
                 f"{task:<18} {mode:<10} {100 * rate:5.1f}% (se {100 * se:.1f}, {len(wins)} positives replayed)"

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +13,12 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+# Every dataset a test makes is new, and `datasets` would keep an Arrow copy of each in the user's
+# ~/.cache/huggingface/datasets for good (~220 entries a `make test`): the session gets its own cache,
+# removed at exit. Set before `datasets` is imported (it reads the variable once); subprocesses inherit it.
+_DATASETS_CACHE = tempfile.mkdtemp(prefix="lerobot-vip-tests-hf-datasets-")
+os.environ["HF_DATASETS_CACHE"] = _DATASETS_CACHE
+atexit.register(shutil.rmtree, _DATASETS_CACHE, ignore_errors=True)
 
 EMBED_DIM = 8
 IMAGE_SIZE = 24

@@ -3,10 +3,11 @@ results.json alone, and one real tiny run through every stage that resumes cell 
 
 import dataclasses
 import json
+import os
 
 import pytest
 
-from eval.benchmark.__main__ import parse_args
+from eval.benchmark.__main__ import keep_datasets_cache_in, parse_args
 from eval.benchmark.cells import BENCHMARK_VERSION, BenchmarkMismatchError, CellStore, cell_id
 from eval.benchmark.report import build_report, load_results
 from eval.benchmark.sizes import SIZES
@@ -227,3 +228,12 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     run_benchmark(size, out, rows, argv=[])
     assert killed.exists()
     assert all(p.stat().st_mtime_ns == stamps[p] for p in cells if p != killed)
+
+
+def test_a_run_keeps_the_datasets_cache_in_its_own_folder_unless_the_user_chose_one(tmp_path, monkeypatch):
+    monkeypatch.delenv("HF_DATASETS_CACHE", raising=False)
+    keep_datasets_cache_in(tmp_path / "run")
+    assert os.environ["HF_DATASETS_CACHE"] == str((tmp_path / "run" / "hf_datasets_cache").resolve())
+    monkeypatch.setenv("HF_DATASETS_CACHE", "/elsewhere")
+    keep_datasets_cache_in(tmp_path / "run")
+    assert os.environ["HF_DATASETS_CACHE"] == "/elsewhere"

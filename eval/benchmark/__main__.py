@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import shlex
 import time
 from pathlib import Path
@@ -116,8 +117,17 @@ def partial_report(
     return path
 
 
+def keep_datasets_cache_in(out: Path) -> None:
+    """Hugging Face ``datasets`` keeps an Arrow copy of every parquet dataset it loads (each play library a
+    training reads: hundreds of MB), by default in ~/.cache/huggingface/datasets, where nothing removes it.
+    A run keeps them in ``out/hf_datasets_cache`` (its stages inherit the variable), so deleting the run frees
+    them; an HF_DATASETS_CACHE the user set wins. Before ``datasets`` is first imported, which reads it once."""
+    os.environ.setdefault("HF_DATASETS_CACHE", str((out / "hf_datasets_cache").resolve()))
+
+
 def main(argv: list[str] | None = None) -> Path:
     args = parse_args(argv)
+    keep_datasets_cache_in(args.out)
     size = dataclasses.replace(get_size(args.size), vip_args=tuple(shlex.split(args.vip_args)))
     if args.seeds:
         size = dataclasses.replace(size, seeds=tuple(args.seeds))
