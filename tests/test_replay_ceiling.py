@@ -41,3 +41,25 @@ def test_main_writes_the_cells_with_command_and_versions(play, tmp_path):
     assert result["command"].startswith("python -m eval.replay_ceiling --dataset")
     assert {"python", "torch", "lerobot", "mujoco"} <= set(result["versions"])
     assert [c["mode"] for c in result["cells"]] == ["open_loop", "keypoints"]
+
+
+def test_tracking_an_episodes_own_plan_brings_the_hand_where_the_episode_went(play):
+    import numpy as np
+
+    from eval.replay_ceiling import track_plan
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+    from lerobot_vip.episode_values import resample_trajectory
+
+    outcomes = load_episode_outcomes(play)["episodes"]
+    recorded = load_episodes(play)
+    env = TableTopEnv(task="close_drawer", obs_type="state")
+    for o in outcomes:
+        state = recorded[o["episode_index"]]["state"]  # (60, 4): end-effector xyz, gripper
+        plan = resample_trajectory(state, 13)
+        assert isinstance(track_plan(env, plan, o["seed"], steps=len(state)), bool)
+        reached = np.linalg.norm(env.ee_pos() - state[-1, :3])
+        travelled = np.linalg.norm(state[-1, :3] - state[0, :3])
+        assert reached < 0.04 and travelled > 0.1, (
+            reached,
+            travelled,
+        )  # play: 14-39 cm travelled, <= 3.3 cm off
