@@ -99,7 +99,7 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
         return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
                 "episodes": 10, "success": success, **kw}  # fmt: skip
 
-    prompted = dict(tier="wild", prompt=0, translation_precision=0.5, k=4, library_base_rate=0.1,
+    prompted = dict(tier="wild", prompt=0, translation_precision=0.5, k=4, knn_k="1%", library_base_rate=0.1,
                     prompt_seconds=0.1, episode_seconds=0.4)  # fmt: skip
     cells = [cell("random_play", t, 0.1, seed=None) for t in SIZES["smoke"].tasks]
     cells += [
@@ -110,6 +110,17 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
     cells += [cell("vip_oracle", t, 0.9, k=4, library_base_rate=0.1) for t in SIZES["smoke"].tasks]
     text = build_report(_results(cells), tmp_path)
     assert "Table I (ViP with a DVD similarity trained on labelled robot demos) is not run" in text
+    # the k ablation carries ViP (Random) and ViP (Oracle, k) measured at the same k; a task with fewer
+    # positives than k has no oracle, and the average says so
+    k_cells = [cell("vip_k5%", t, 0.3, **{**prompted, "k": 50, "knn_k": "5%"}) for t in SIZES["smoke"].tasks]
+    k_cells += [cell("vip_random_k5%", t, 0.1, k=50, knn_k="5%") for t in SIZES["smoke"].tasks]
+    k_cells += [cell("vip_oracle_k5%", t, 0.8 if t != "push_cup_forward" else None, k=50, knn_k="5%")
+                for t in SIZES["smoke"].tasks]  # fmt: skip
+    ablation = (
+        build_report(_results(cells + k_cells), tmp_path).split("## The k ablation")[1].split("\n## ")[0]
+    )
+    assert "| 5% | 50 | 30.0 | 0.50 | 10.0 | 80.0 * |" in ablation and "no oracle" in ablation
+    assert (tmp_path / "k_ablation.png").exists()
     table_i = [cell(r, t, s, **prompted) for t in SIZES["smoke"].tasks
                for r, s in (("vip_dvd_seen_demos", 0.8), ("vip_dvd_unseen_demos", 0.3))]  # fmt: skip
     with_table_i = build_report(_results(cells + table_i), tmp_path)
@@ -156,12 +167,21 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "vip_agent_agnostic",
         "vip_cosine",
         "vip_agent_agnostic_workspace_clips",
+        "k_ablation_controls",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
     results = json.loads((out / "results.json").read_text())
     controls = {"vip_paper_design_random", "vip_paper_design_oracle"}  # the paper design's own controls
-    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls}
+    at_k = {
+        f"{c}_k{k}" for c in ("vip_random", "vip_oracle") for k in size.k_ablation
+    }  # k_ablation_controls'
+    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls, *at_k} - {
+        "k_ablation_controls"
+    }
+    random_at_k = [c for c in results["cells"] if c["row"] == f"vip_random_k{size.k_ablation[-1]}"]
+    assert len(random_at_k) == len(size.tasks) and all(c["knn_k"] == size.k_ablation[-1] for c in random_at_k)
+    assert {c["k"] for c in random_at_k} == {4}  # 25% of the 16-episode library
     # the default (key/value) and the paper's design are two trainings; e^h conditions the paper's policy
     designs = {
         json.loads(

@@ -34,16 +34,30 @@ def _axes(title: str, x_label: str, y_label: str, x_range: tuple[float, float], 
     return image, draw, to_pixel
 
 
-def line_plot(points: list[tuple[float, float]], path: Path, x_label: str, y_label: str, title: str) -> Path:
-    """Points joined in x order (y None is skipped); x on a plain axis from 0."""
-    points = sorted((x, y) for x, y in points if y is not None)
-    xs, ys = [p[0] for p in points] or [1], [p[1] for p in points] or [0]
+COLOURS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189))
+
+
+def line_plot(
+    points: list[tuple[float, float]], path: Path, x_label: str, y_label: str, title: str,
+    more: dict[str, list[tuple[float, float]]] | None = None, label: str | None = None,
+) -> Path:  # fmt: skip
+    """Points joined in x order (y None is skipped); x on a plain axis from 0. ``more``: further named series
+    on the same axes, each in its own colour, with a legend (``label`` names the first)."""
+    series = [(label, points), *(more or {}).items()]
+    series = [(name, sorted((x, y) for x, y in pts if y is not None)) for name, pts in series]
+    every = [p for _, pts in series for p in pts]
+    xs, ys = [p[0] for p in every] or [1], [p[1] for p in every] or [0]
     image, draw, to_pixel = _axes(title, x_label, y_label, (0, max(xs)), (0, max(100, max(ys))))
-    pixels = [to_pixel(x, y) for x, y in points]
-    if len(pixels) >= 2:
-        draw.line(pixels, fill=(31, 119, 180), width=2)
-    for px, py in pixels:
-        draw.ellipse([px - 4, py - 4, px + 4, py + 4], fill=(31, 119, 180))
+    for i, (name, pts) in enumerate(series):
+        colour = COLOURS[i % len(COLOURS)]
+        pixels = [to_pixel(x, y) for x, y in pts]
+        if len(pixels) >= 2:
+            draw.line(pixels, fill=colour, width=2)
+        for px, py in pixels:
+            draw.ellipse([px - 4, py - 4, px + 4, py + 4], fill=colour)
+        if name and len(series) > 1:  # legend, top right
+            draw.rectangle([WIDTH - 200, 44 + 16 * i, WIDTH - 190, 54 + 16 * i], fill=colour)
+            draw.text((WIDTH - 184, 42 + 16 * i), name, fill="black")
     image.save(path)
     return Path(path)
 

@@ -281,17 +281,40 @@ def build_report(results: dict, out: Path) -> str:
     k_rows = sorted(k_rows, key=lambda r: min(c["k"] for c in select(cells, row=r)))
     if k_rows:
         lines += ["", "## The k ablation (the paper's Fig. 4; wild prompts, the paper's tasks)", "",
-                  "| k | k in episodes | success % | translation precision |", "|---|---|---|---|"]  # fmt: skip
-        points = []
+                  "Beside each k its controls at the same k (row k_ablation_controls): ViP (Random), k random library "
+                  "episodes, and ViP (Oracle, k), k episodes that do the task; a larger k changes what even a random "
+                  "or a perfect retrieval hands the policy.", "",
+                  "| k | k in episodes | success % | translation precision | ViP (Random) at k | ViP (Oracle, k) at k |",
+                  "|---|---|---|---|---|---|"]  # fmt: skip
+        points, controls, short = [], {"ViP (Random)": [], "ViP (Oracle, k)": []}, False
         for row in k_rows:
             ks = [c for c in select(cells, row=row, tier="wild") if c["task"] in tasks]
             mean, sd, _, _ = _mean_sd(ks)
             prec = float(np.mean([c["translation_precision"] for c in ks]))
             name = f"{ks[0]['knn_k']} (ViP (Ours))" if row == "vip" else row.removeprefix("vip_k")
-            lines.append(f"| {name} | {ks[0]['k']} | {_fmt(mean, sd)} | {prec:.2f} |")
+            suffix = "" if row == "vip" else "_k" + row.removeprefix("vip_k")
+            shown = []
+            for control, label in (("vip_random", "ViP (Random)"), ("vip_oracle", "ViP (Oracle, k)")):
+                measured = [c for c in select(cells, row=control + suffix) if c["task"] in tasks]
+                c_mean, c_sd, _, _ = _mean_sd(measured)
+                missing = len({c["task"] for c in measured if c.get("success") is not None}) < len(
+                    {c["task"] for c in measured}
+                )  # a task with fewer positives in the library than k has no oracle
+                short |= missing and c_mean is not None
+                shown.append(_fmt(c_mean, c_sd) + (" *" if missing and c_mean is not None else ""))
+                controls[label].append((ks[0]["k"], c_mean))
+            lines.append(
+                f"| {name} | {ks[0]['k']} | {_fmt(mean, sd)} | {prec:.2f} | {shown[0]} | {shown[1]} |"
+            )
             points.append((ks[0]["k"], mean))
+        if short:
+            lines += [
+                "",
+                "\\* over the tasks the library has at least k positive episodes of (the others have no oracle).",
+            ]
+        more = {label: pts for label, pts in controls.items() if any(y is not None for _, y in pts)}
         png = line_plot(points, out / "k_ablation.png", "k (library episodes averaged)", "success %",
-                        "ViP success vs k (wild prompts)")  # fmt: skip
+                        "ViP success vs k (wild prompts)", more=more, label="ViP (ours)")  # fmt: skip
         lines += ["", f"![k ablation]({png.name})"]
 
     # --- where the pipeline loses ------------------------------------------------------------------

@@ -31,6 +31,9 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | agent-agnostic frames (hand-free clips, prompts and robot-free library)                |
 | k_ablation           | ViP (ours) with knn_k = k for each k of the size, wild prompts, the paper's tasks   |
 |                      | (cells vip_k<k>)                                                                    |
+| k_ablation_controls  | ViP (Random) and ViP (Oracle, k) at each k of the k ablation (cells vip_random_k<k>, |
+|                      | vip_oracle_k<k>), measured where it is: a larger k changes what even a perfect or a  |
+|                      | random retrieval hands the policy                                                   |
 | act_play / diffusion_play | LeRobot ACT / Diffusion on the same unlabelled play data: they cannot know   |
 |                      | the task (the lower reference)                                                     |
 | vip_dvd_seen_demos / vip_dvd_unseen_demos | the paper's Table I (NOT zero-shot): ViP ranked by a DVD
@@ -70,7 +73,8 @@ EVAL_SEED = 1_000_000
 # rows measured on the ViP checkpoint trained on the play data (vip_cosine and vip_agent_agnostic on it with
 # other retrieval keys when it is key/value), and every row that needs that play data
 ON_VIP_CHECKPOINT = (
-    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "vip_agent_agnostic", "vip_cosine",
+    "vip", "vip_dvd", "vip_random", "vip_oracle", "k_ablation", "k_ablation_controls", "vip_agent_agnostic",
+    "vip_cosine",
     "vip_workspace_clips", "vip_agent_agnostic_workspace_clips", *TABLE_I_ROWS,
 )  # fmt: skip
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
@@ -200,10 +204,15 @@ class Benchmark:
                                         {"similarity": "dvd", "dvd_path": str(dvd_path)}, tiers=("wild",))  # fmt: skip
             if self.wants("vip"):
                 self.media(policy, variant, seed, prompts)
-            # the paper's Fig. 4: its tasks, wild prompts
-            for k in size.k_ablation if self.wants_at("k_ablation", seed) else ():
-                self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
-                                    tiers=("wild",), tasks=size.tasks)  # fmt: skip
+            # the paper's Fig. 4: its tasks, wild prompts; its controls at the same k, where it is measured
+            for k in size.k_ablation if size.runs_at("k_ablation", seed) else ():
+                if self.wants("k_ablation"):
+                    self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
+                                        tiers=("wild",), tasks=size.tasks)  # fmt: skip
+                for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
+                    if self.wants("k_ablation_controls"):
+                        self.control_cells(f"{row}_k{k}", condition, policy, outcomes, variant, seed,
+                                           knn_k=k, tasks=size.tasks)  # fmt: skip
             for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
                 if self.wants(row):
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
@@ -471,18 +480,22 @@ class Benchmark:
                     self._report(self.store.get_or_run(cell_id(row, variant, task, seed, tier, i), measure))
 
     def control_cells(
-        self, row: str, condition: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int
-    ) -> None:
+        self, row: str, condition: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int,
+        knn_k: str | None = None, tasks: tuple[str, ...] | None = None,
+    ) -> None:  # fmt: skip
+        """``condition`` ("random" / "oracle_k": library rows drawn without retrieval) at the checkpoint's k or
+        ``knn_k``, for ``tasks`` (default every task); each task keeps its evaluation seeds."""
         from eval.policy_ceiling import ConditionError
         from lerobot_vip.embedding_library import KnnK
 
         library = policy.retrieval.library
-        k = KnnK.parse(policy.config.knn_k).resolve(len(library))
-        for t, task in enumerate(self.all_tasks):
+        k = KnnK.parse(knn_k or policy.config.knn_k).resolve(len(library))
+        for task in tasks or self.all_tasks:
+            t = self.all_tasks.index(task)
 
             def measure(task=task, t=t) -> dict:
-                base = {**self._base(row, variant, task, seed), "k": k, "library_size": len(library),
-                        "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
+                base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k or policy.config.knn_k,
+                        "library_size": len(library), "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
                 rng = np.random.default_rng(seed)
                 try:  # one conditioning draw per episode: success varies a lot between draws
                     draws = condition_rows(

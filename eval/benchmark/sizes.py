@@ -134,6 +134,7 @@ ALL_ROWS: tuple[str, ...] = (
     "vip_workspace_clips",
     "vip_agent_agnostic_workspace_clips",
     "k_ablation",
+    "k_ablation_controls",
     "act_play",
     "diffusion_play",
     "act_expert",
