@@ -127,15 +127,21 @@ def main(argv: list[str] | None = None) -> dict:
         help="the re-keyed checkpoint's setting name in the results (e.g. agent_agnostic+workspace_clips when "
         "its encoder also saw the workspace clips)",
     )
+    parser.add_argument(
+        "--knn-k",
+        default=None,
+        help="override both checkpoints' knn_k (e.g. 100 or 3%%), as --policy.knn_k does",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
+    overrides = {"knn_k": args.knn_k} if args.knn_k else None
     cells = []
     with tempfile.TemporaryDirectory() as tmp:
         for setting, checkpoint, suffix in (
             ("as_trained", args.checkpoint, ""),
             (args.setting, args.rekeyed, "_aa"),
         ):
-            policy = SavedPolicy(checkpoint)
+            policy = SavedPolicy(checkpoint, config_overrides=overrides)
             outcomes = library_outcomes(args.dataset, policy.retrieval.library.episode_index)
             cells += prompted_cells(setting, policy, outcomes, suffix, args, Path(tmp))
             if setting == "as_trained":
