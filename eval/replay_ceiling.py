@@ -86,7 +86,7 @@ def replay(env, episode: dict[str, np.ndarray], seed: int, mode: str, segment_le
         policy.keypoints = np.stack(ends)
         policy.gripper = actions[::segment_length, 3][:n]
     else:
-        raise ValueError(f"mode={mode!r}: use 'open_loop' or 'keypoints' (plans: track_plan).")
+        raise ValueError(f"mode={mode!r}: use 'open_loop' or 'keypoints'.")
     info = {}
     for _ in range(len(actions)):
         obs, _, terminated, truncated, info = env.step(policy(obs))

@@ -77,6 +77,7 @@ ON_VIP_CHECKPOINT = (
     "vip_cosine",
     "vip_workspace_clips", "vip_agent_agnostic_workspace_clips", *TABLE_I_ROWS,
 )  # fmt: skip
+CONTROLS = (("vip_random", "random"), ("vip_oracle", "oracle_k"))  # (row, eval.policy_ceiling condition)
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 # rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
 ON_PAPER_DESIGN_CHECKPOINT = ("vip_paper_design", "human_video_as_input")
@@ -209,11 +210,10 @@ class Benchmark:
                 if self.wants("k_ablation"):
                     self.prompted_cells(f"vip_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
                                         tiers=("wild",), tasks=size.tasks)  # fmt: skip
-                for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
-                    if self.wants("k_ablation_controls"):
-                        self.control_cells(f"{row}_k{k}", condition, policy, outcomes, variant, seed,
-                                           knn_k=k, tasks=size.tasks)  # fmt: skip
-            for row, condition in (("vip_random", "random"), ("vip_oracle", "oracle_k")):
+                for row, condition in CONTROLS if self.wants("k_ablation_controls") else ():
+                    self.control_cells(f"{row}_k{k}", condition, policy, outcomes, variant, seed,
+                                       knn_k=k, tasks=size.tasks)  # fmt: skip
+            for row, condition in CONTROLS:
                 if self.wants(row):
                     self.control_cells(row, condition, policy, outcomes, variant, seed)
             design = policy.retrieval.design
