@@ -116,9 +116,12 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
     initargs = (args.variant, args.image_size, args.behaviour, getattr(args, "agent_agnostic", False))
     start = time.perf_counter()
     if args.workers <= 1:
+        global _worker_env
         _init_worker(*initargs)
         for job in tqdm(todo, desc="episodes", unit="ep"):
             _generate(job)
+        _worker_env.close()  # in this process: its EGL context must not outlive the interpreter's teardown
+        _worker_env = None
     else:
         with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker, initargs=initargs) as pool:
             for _ in tqdm(pool.imap_unordered(_generate, todo), total=len(todo), desc="episodes", unit="ep"):

@@ -143,3 +143,17 @@ def test_agent_agnostic_build_is_the_same_episodes_without_the_robot(tmp_path):
         env.close()
     assert load_episode_outcomes(tmp_path / "aa")["agent_agnostic"] is True
     assert load_episode_outcomes(tmp_path / "a")["agent_agnostic"] is False
+
+
+def test_a_one_worker_build_exits_without_egl_teardown_noise(tmp_path):
+    """The in-process env closes its renderer: no 'Exception ignored' tracebacks at interpreter exit."""
+    import subprocess
+    import sys
+
+    from tests.conftest import SUBPROCESS_ENV
+
+    cmd = [sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(tmp_path / "play"),
+           "--episodes", "1", "--workers", "1", "--image-size", "24"]  # fmt: skip
+    result = subprocess.run(cmd, capture_output=True, text=True, env=SUBPROCESS_ENV, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "Exception ignored" not in result.stderr, result.stderr[-2000:]
