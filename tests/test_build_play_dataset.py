@@ -150,7 +150,7 @@ def test_a_one_worker_build_exits_without_egl_teardown_noise(tmp_path):
     import subprocess
     import sys
 
-    from tests.conftest import SUBPROCESS_ENV
+    from conftest import SUBPROCESS_ENV
 
     cmd = [sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(tmp_path / "play"),
            "--episodes", "1", "--workers", "1", "--image-size", "24"]  # fmt: skip
