@@ -488,13 +488,13 @@ class Benchmark:
         from eval.policy_ceiling import ConditionError
         from lerobot_vip.embedding_library import KnnK
 
-        library = policy.retrieval.library
-        k = KnnK.parse(knn_k or policy.config.knn_k).resolve(len(library))
+        library, knn_k = policy.retrieval.library, knn_k or policy.config.knn_k
+        k = KnnK.parse(knn_k).resolve(len(library))
         for task in tasks or self.all_tasks:
             t = self.all_tasks.index(task)
 
             def measure(task=task, t=t) -> dict:
-                base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k or policy.config.knn_k,
+                base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k,
                         "library_size": len(library), "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
                 rng = np.random.default_rng(seed)
                 try:  # one conditioning draw per episode: success varies a lot between draws
