@@ -8,7 +8,7 @@ Symbols of the paper and their fields:
 | e^r = f_theta(x^r) per episode| dataset feature ``observation.video_embedding`` (D,)        |
 | D^e (library of e^r_i)        | built from the training dataset, saved in the preprocessor  |
 | d (similarity)                | ``similarity`` ("cosine")                                   |
-| k (nearest neighbours)        | ``knn_k`` ("1%" of the library, or a count "10")           |
+| k (nearest neighbours)        | ``knn_k`` ("3%" of the library, or a count "10")           |
 | x^h (human prompt video)      | ``prompt_video`` or ``prompt_set`` (task name -> video)     |
 | pi_phi(a | s, e)              | :class:`ViPPolicy` (Gaussian head, -log-likelihood loss)    |
 """
@@ -21,7 +21,7 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim.optimizers import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
-from lerobot_vip.embedding_library import SIMILARITIES, KnnK
+from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
 from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
 from lerobot_vip.knn_index import INDEX_KINDS
 
@@ -61,8 +61,9 @@ class ViPConfig(PreTrainedConfig):
             does not know t cannot tell which part of the conditioned episode it is in.
         fps / episode_horizon: frames per second and the longest episode (frames) of the training
             dataset, for the clock; 0 = read them from the dataset when the policy is made.
-        knn_k: k of the k-NN translation: "1%" of the library (paper: 1% TableTop, 0.5% Kitchen),
-            a fraction "0.01" or a count "10".
+        knn_k: k of the k-NN translation: a share "3%" of the library (the default, measured:
+            ``embedding_library.DEFAULT_KNN_K``; the paper: 1% TableTop, 0.5% Kitchen), a fraction "0.03" or
+            a count "10".
         similarity: d in the k-NN search ("cosine" as in the paper, or "dot"), or "dvd": the DVD-style pair
             discriminator of ``dvd_path`` scores the prompt against every library episode's backbone features
             (precomputed when the processors are built, saved with the library) and the top k by logit are
@@ -128,7 +129,7 @@ class ViPConfig(PreTrainedConfig):
     episode_horizon: int = 0
 
     # Retrieval (prompt-video preprocessor)
-    knn_k: str = "1%"
+    knn_k: str = DEFAULT_KNN_K
     similarity: str = "cosine"
     dvd_path: str | None = None
     index: str = "auto"

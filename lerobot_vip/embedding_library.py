@@ -23,6 +23,12 @@ import torch.nn.functional as F
 from lerobot_vip.knn_index import FaissIndex, resolve_index_kind
 
 SIMILARITIES = ("cosine", "dot")
+# k of the k-NN translation: 3% of the library, not the paper's 1%. Averaging more retrieved episodes lifts ViP
+# (Oracle, k) most (74-78% -> 90-92% at 3.3% of 3000 episodes, 55-59% -> 71-87% at 3.5% of 1000) and the
+# prompted success with it; 3% is the largest share at which the rarest paper task (push_cup_forward, ~4% of
+# random play) still has k positives in a 1000-episode library, so ViP (Oracle, k) stays defined
+# (docs/policy_ceiling.md, "k on 3000 episodes").
+DEFAULT_KNN_K = "3%"
 
 
 @dataclass(frozen=True)

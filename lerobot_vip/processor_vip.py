@@ -40,7 +40,7 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from lerobot.utils.constants import OBS_STATE
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
-from lerobot_vip.embedding_library import EmbeddingLibrary, KnnK
+from lerobot_vip.embedding_library import DEFAULT_KNN_K, EmbeddingLibrary, KnnK
 from lerobot_vip.embedding_provenance import check_encoder, read_embedding_record
 from lerobot_vip.episode_values import (
     DESIGNS,
@@ -100,7 +100,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
 
     Attributes:
         embedding_dim: D, the policy's embedding size (checked against library and encoder).
-        knn_k: "1%" (fraction of the library), "0.01" or a count "10".
+        knn_k: "3%" (fraction of the library; the default), "0.03" or a count "10".
         similarity: "cosine" or "dot" (k-NN over the library's keys), "dvd" (``dvd_path``'s discriminator
             ranks the library by its saved backbone features ``dvd_features``), or "none" (no translation: the
             prompt's own embedding e^h, the paper's "Human video as input" baseline).
@@ -121,7 +121,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     """
 
     embedding_dim: int = 0
-    knn_k: str = "1%"
+    knn_k: str = DEFAULT_KNN_K
     similarity: str = "cosine"
     dvd_path: str | None = None
     index: str = "auto"
@@ -531,7 +531,7 @@ def build_library_from_dataset_meta(
     value_points: int | None = None,
     value_key: str = OBS_STATE,
     index: str = "exact",
-    knn_k: str = "1%",
+    knn_k: str = DEFAULT_KNN_K,
 ) -> EmbeddingLibrary:
     """D^e from a LeRobotDatasetMetadata (its local root holds the data files); with ``value_points`` also the
     key/value design's standardised values v^r (``episode_values.py``), aligned row by row; searched through

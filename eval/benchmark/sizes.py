@@ -223,7 +223,7 @@ SIZES: dict[str, BenchmarkSize] = {
         train_steps=4000,
         batch_size=32,
         rows=ALL_ROWS,
-        k_ablation=("1", "0.1%", "0.5%", "1%", "2%", "5%", "10%"),
+        k_ablation=("1", "0.1%", "0.5%", "1%", "2%", "3%", "5%", "10%"),
         expert_episodes=50,
         robot_demos_per_task=50,
         act=act_baseline(steps=2000),
