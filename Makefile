@@ -31,7 +31,7 @@ benchmark-smoke: venv
 	$(PY) -m eval.benchmark --size smoke --out outputs/benchmark_smoke
 
 benchmark-full: venv
-	$(PY) -m eval.benchmark --size full --out outputs/benchmark_full
+	$(PY) -m eval.benchmark --size full --out outputs/benchmark_full --record docs/results/benchmark_full
 
 # REPORT.md from a benchmark's results.json alone: make report OUT=outputs/benchmark_full
 OUT ?= outputs/demo

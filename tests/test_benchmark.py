@@ -4,6 +4,7 @@ results.json alone, and one real tiny run through every stage that resumes cell 
 import dataclasses
 import json
 import os
+import shutil
 
 import pytest
 
@@ -168,6 +169,7 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "vip_cosine",
         "vip_agent_agnostic_workspace_clips",
         "k_ablation_controls",
+        "act_play",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -241,13 +243,36 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     assert {c["episodes"] for c in ours} == {1}
     assert {c["episodes"] for c in results["cells"] if c["row"] in ("vip_oracle", "random_play")} == {2}
 
+    unit = json.loads((out / "units" / "s0_v1.json").read_text())  # the (seed, variant) ran to its end
+    assert set(unit["rows"]) == set(rows) and len(unit["cells"]) == len(
+        [c for c in results["cells"] if c.get("seed") == 0]
+    )
+
     cells = sorted((out / "cells").rglob("*.json"))
     stamps = {p: p.stat().st_mtime_ns for p in cells}
     killed = out / "cells" / "vip" / "v1" / "s0" / "close_drawer" / "wild" / "p0.json"
     killed.unlink()
+    shutil.rmtree(out / "s0" / "v1" / "train_act_play")  # its cells are stored: it is not trained again
     run_benchmark(size, out, rows, argv=[])
-    assert killed.exists()
+    assert killed.exists() and not (out / "s0" / "v1" / "train_act_play").exists()
     assert all(p.stat().st_mtime_ns == stamps[p] for p in cells if p != killed)
+
+    # another machine: the committed record without any artifact goes on where it stopped, builds nothing
+    record = tmp_path / "committed_record"
+    record.mkdir()
+    for name in ("benchmark.json", "cells", "units", "media", "invocations.json", "stage_seconds.json"):
+        if (out / name).is_dir():
+            shutil.copytree(out / name, record / name)
+        elif (out / name).exists():
+            shutil.copy(out / name, record / name)
+    fresh = tmp_path / "fresh_machine"
+    report = run_benchmark(size, fresh, rows, argv=[], record=record)
+    assert report == record / "REPORT.md" and not (fresh / "human").exists() and not (fresh / "s0").exists()
+    again = json.loads((record / "results.json").read_text())
+    assert sorted(c["cell"] for c in again["cells"]) == sorted(c["cell"] for c in results["cells"])
+    assert len(again["invocations"]) == 3 and {s["stage"] for s in again["stage_seconds"]} == {
+        s["stage"] for s in results["stage_seconds"]
+    }
 
 
 def test_a_run_keeps_the_datasets_cache_in_its_own_folder_unless_the_user_chose_one(tmp_path, monkeypatch):

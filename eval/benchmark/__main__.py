@@ -5,6 +5,11 @@ from nothing (generated human videos, the project's own encoders, random-play da
 Resumable: every artifact is reused and every measured cell is a file under DIR/cells/, so a killed run
 rerun with the same command loses at most the cell (or the training) in progress. ``make demo`` runs
 ``--size demo``; ``python -m eval.benchmark.report DIR`` rewrites REPORT.md from DIR/results.json alone.
+
+``--record REC`` keeps the run's record (benchmark.json, cells/, units/, media/, the stage times, results.json,
+REPORT.md) in REC instead of DIR: a few MB, meant to be committed (the full size's is docs/results/benchmark_full),
+so a run of many hours goes on across machines: on a machine that has REC but not DIR, the units REC records as
+finished are skipped without rebuilding their artifacts, the others are built and measured.
 """
 
 from __future__ import annotations
@@ -31,6 +36,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--size", default="demo", help=f"one of {sorted(SIZES)} (default demo)")
     parser.add_argument("--out", type=Path, default=None, help="default outputs/benchmark_<size>")
+    parser.add_argument(
+        "--record", type=Path, default=None,
+        help="where the cells, finished units, media and report go (default --out); commit it to carry a long run "
+        "across machines",
+    )  # fmt: skip
     parser.add_argument(
         "--rows", nargs="+", default=None, help=f"a subset of the size's rows: {', '.join(ALL_ROWS)}"
     )
@@ -59,18 +69,54 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def recorded_stage_times(out: Path, record: Path) -> list[dict]:
+    """What each artifact cost to make, for the report's time table: the stage times kept in
+    ``record/stage_seconds.json`` by earlier machines, updated with this machine's (``out/logs``), written back."""
+    path = record / "stage_seconds.json"
+    kept = {s["stage"]: s for s in (json.loads(path.read_text()) if path.exists() else [])}
+    kept.update({s["stage"]: s for s in stage_times(out)})
+    merged = [kept[k] for k in sorted(kept)]
+    if merged or path.exists():
+        path.write_text(json.dumps(merged, indent=1))
+    return merged
+
+
+def _write_json(path: Path, payload) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(payload, indent=1))
+    os.replace(tmp, path)
+
+
 def read_invocations(out: Path) -> list[dict]:
-    """Every finished invocation of this --out so far (a resumed run is several)."""
+    """Every invocation of this record so far (a resumed run is several; one killed before its end has
+    ``finished: null`` and the minutes up to its last measured cell)."""
     path = out / "invocations.json"
     return json.loads(path.read_text()) if path.exists() else []
 
 
 def run_benchmark(
-    size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None, argv: list[str] | None
+    size: BenchmarkSize,
+    out: Path,
+    rows: tuple[str, ...] | None,
+    argv: list[str] | None,
+    record: Path | None = None,
 ) -> Path:
-    """Every cell of ``size`` not yet under ``out``, then results.json and REPORT.md; the report's path."""
+    """Every cell of ``size`` not yet in ``record`` (default ``out``), artifacts under ``out``, then results.json
+    and REPORT.md in ``record``; the report's path."""
     start = time.perf_counter()
-    benchmark = Benchmark(size, out, rows)
+    record = record or out
+    benchmark = Benchmark(size, out, rows, record)
+    # this invocation's entry is kept up to date cell by cell, so a run killed on one machine and resumed on
+    # another still counts the time it spent (up to its last cell)
+    invocations = read_invocations(record)
+    this = {"minutes": 0.0, "started": time.strftime("%Y-%m-%d %H:%M:%S"), "finished": None}
+    invocations.append(this)
+
+    def keep_time() -> None:
+        this["minutes"] = (time.perf_counter() - start) / 60
+        _write_json(record / "invocations.json", invocations)
+
+    benchmark.store.on_measured = keep_time
     cells = benchmark.run()
     results = {
         "benchmark_version": BENCHMARK_VERSION,
@@ -80,38 +126,44 @@ def run_benchmark(
         "provenance": provenance("eval.benchmark", argv),
         "minutes": (time.perf_counter() - start) / 60,
         "cells": cells,
-        "stage_seconds": stage_times(out),  # what each artifact cost to make, for the report's time table
+        "stage_seconds": recorded_stage_times(out, record),  # what each artifact cost, for the time table
     }
-    # every invocation of this --out (a resumed run is several), so the report can say what the whole run cost
-    invocations = read_invocations(out)
-    invocations.append({"minutes": results["minutes"], "finished": time.strftime("%Y-%m-%d %H:%M:%S")})
-    (out / "invocations.json").write_text(json.dumps(invocations, indent=1))
+    # every invocation of this record (a resumed run is several), so the report can say what the whole run cost
+    this.update(minutes=results["minutes"], finished=time.strftime("%Y-%m-%d %H:%M:%S"))
+    _write_json(record / "invocations.json", invocations)
     results["invocations"] = invocations
-    (out / "results.json").write_text(json.dumps(results, indent=1))
-    report = write_report(out)
+    (record / "results.json").write_text(json.dumps(results, indent=1))
+    report = write_report(record)
     print(report.read_text())
     print(f"benchmark ({size.name}) finished in {results['minutes']:.1f} min: {report}")
     return report
 
 
 def partial_report(
-    size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None, argv: list[str] | None
+    size: BenchmarkSize,
+    out: Path,
+    rows: tuple[str, ...] | None,
+    argv: list[str] | None,
+    record: Path | None = None,
 ) -> Path:
-    """REPORT_PARTIAL.md from the cells stored under ``out`` so far (the same size and version required)."""
-    if not (out / "benchmark.json").is_file():
+    """REPORT_PARTIAL.md in ``record`` (default ``out``) from the cells stored there so far (the same size and
+    version required)."""
+    record = record or out
+    if not (record / "benchmark.json").is_file():
         raise SystemExit(
-            f"'{out}' holds no benchmark run yet (no benchmark.json): start one with --out {out}."
+            f"'{record}' holds no benchmark run yet (no benchmark.json): start one with --out {out}."
         )
-    cells = CellStore(out, size.name, size.as_dict()).all_cells()
-    invocations = read_invocations(out)
+    cells = CellStore(record, size.name, size.as_dict()).all_cells()
+    invocations = read_invocations(record)
     results = {
         "benchmark_version": BENCHMARK_VERSION, "size": size.name, "size_config": size.as_dict(),
         "rows": list(rows or size.rows), "provenance": provenance("eval.benchmark", argv), "partial": True,
-        "minutes": float("nan"), "invocations": invocations, "cells": cells, "stage_seconds": stage_times(out),
+        "minutes": float("nan"), "invocations": invocations, "cells": cells,
+        "stage_seconds": recorded_stage_times(out, record),
     }  # fmt: skip
-    (out / "results_partial.json").write_text(json.dumps(results, indent=1))
-    path = out / "REPORT_PARTIAL.md"
-    path.write_text(build_report(results, out))
+    (record / "results_partial.json").write_text(json.dumps(results, indent=1))
+    path = record / "REPORT_PARTIAL.md"
+    path.write_text(build_report(results, record))
     print(path.read_text())
     print(f"partial report of {len(cells)} cells: {path}")
     return path
@@ -133,8 +185,8 @@ def main(argv: list[str] | None = None) -> Path:
         size = dataclasses.replace(size, seeds=tuple(args.seeds))
     rows = tuple(args.rows) if args.rows else None
     if args.partial_report:
-        return partial_report(size, args.out, rows, argv)
-    return run_benchmark(size, args.out, rows, argv)
+        return partial_report(size, args.out, rows, argv, args.record)
+    return run_benchmark(size, args.out, rows, argv, args.record)
 
 
 if __name__ == "__main__":

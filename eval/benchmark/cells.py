@@ -6,6 +6,12 @@ and skips cells already there; ``<out>/benchmark.json`` records the size and the
 rerun into the same folder with another size or version is refused instead of mixing results. The one change a
 rerun may bring is rows added to the size since the run started (a new row's cells mean nothing else): the
 manifest then records them (``rows_added``) and the run measures them beside the stored cells.
+
+A unit is every cell of one (training seed, variant). When a unit has run to its end, ``<out>/units/<unit>.json``
+lists its cells and the rows it measured; a rerun skips a unit whose listed cells are all stored and whose rows
+cover the rows wanted now, without building any of its artifacts. That is what carries a long run across machines:
+the record (this folder) is small enough to commit, the artifacts (play data, checkpoints) are rebuilt for the
+units still to do only.
 """
 
 from __future__ import annotations
@@ -86,6 +92,8 @@ class CellStore:
             self.out.mkdir(parents=True, exist_ok=True)
             _atomic_write(manifest, wanted)
         self.root.mkdir(parents=True, exist_ok=True)
+        self.seen: list[str] = []  # every cell id read or measured by this process, in order (for units)
+        self.on_measured: Callable[[], None] | None = None  # called after each newly measured cell
 
     def path(self, cid: str) -> Path:
         return self.root / f"{cid}.json"
@@ -97,10 +105,38 @@ class CellStore:
     def get_or_run(self, cid: str, measure: Callable[[], dict[str, Any]]) -> dict:
         """The stored cell, or ``measure()`` stored as the cell (with its id and the benchmark version)."""
         cell = self.get(cid)
+        self.seen.append(cid)
         if cell is None:
             cell = {"cell": cid, "benchmark_version": BENCHMARK_VERSION, **measure()}
             _atomic_write(self.path(cid), cell)
+            if self.on_measured is not None:
+                self.on_measured()
         return cell
+
+    def stored(self, cids: list[str]) -> bool:
+        """Whether every cell of ``cids`` is stored (then they count as seen: a row whose artifact, say a
+        training, can be skipped because its cells are all there)."""
+        if all(self.path(c).exists() for c in cids):
+            self.seen.extend(cids)
+            return True
+        return False
+
+    def _unit_path(self, unit: str) -> Path:
+        return self.out / "units" / f"{unit}.json"
+
+    def unit_complete(self, unit: str, rows: list[str]) -> bool:
+        """``unit`` ran to its end with at least ``rows`` and every cell it listed is still stored."""
+        path = self._unit_path(unit)
+        if not path.exists():
+            return False
+        mark = json.loads(path.read_text())
+        return set(rows) <= set(mark["rows"]) and all(self.path(c).exists() for c in mark["cells"])
+
+    def complete_unit(self, unit: str, rows: list[str], cells: list[str]) -> None:
+        """Record that ``unit`` measured ``rows`` to the end; ``cells``: its cell ids."""
+        _atomic_write(
+            self._unit_path(unit), {"unit": unit, "rows": sorted(rows), "cells": sorted(set(cells))}
+        )
 
     def all_cells(self) -> list[dict]:
         cells = [json.loads(p.read_text()) for p in sorted(self.root.rglob("*.json"))]

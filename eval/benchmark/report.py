@@ -386,7 +386,7 @@ def _minutes(results: dict) -> str:
     if results.get("partial"):
         done = sum(r["minutes"] for r in results.get("invocations") or [])
         return (f"UNFINISHED: a partial report of the {len(results['cells'])} cells measured so far "
-                f"(finished invocations: {done:.0f} min); rerun the command to go on")  # fmt: skip
+                f"(invocations so far: {done:.0f} min); rerun the command to go on")  # fmt: skip
     runs = results.get("invocations") or [{"minutes": results.get("minutes", float("nan"))}]
     total = sum(r["minutes"] for r in runs)
     return f"{total:.0f} min" + (f" over {len(runs)} invocations (resumed)" if len(runs) > 1 else "")

@@ -94,19 +94,29 @@ AGENT_AGNOSTIC = "agent_agnostic"  # the named variant's artifacts carry this su
 AGENT_AGNOSTIC_ROWS = ("vip_agent_agnostic", "vip_agent_agnostic_workspace_clips")
 
 
+def unit_name(seed: int, variant: int) -> str:
+    """A (training seed, variant) unit of the run: ``s0_v1``."""
+    return f"s{seed}_v{variant}"
+
+
 def eval_seed(variant: int, task_index: int) -> int:
     """First evaluation seed of a (variant, task): every row of that pair runs on the same episodes."""
     return EVAL_SEED + 100_000 * (variant - 1) + 1000 * task_index
 
 
 class Benchmark:
-    """Builds what the rows need and measures every cell of ``size`` not yet stored under ``out``."""
+    """Builds what the rows need under ``out`` and measures every cell of ``size`` not yet stored in
+    ``record`` (default ``out``): the cells, the finished units and the media, small enough to commit, so a run
+    goes on from a record on a machine that has none of its artifacts."""
 
-    def __init__(self, size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None = None):
+    def __init__(
+        self, size: BenchmarkSize, out: Path, rows: tuple[str, ...] | None = None, record: Path | None = None
+    ):
         self.size = size
         self.out = Path(out)
+        self.record = Path(record) if record else self.out
         self.rows = tuple(rows) if rows else size.rows
-        self.store = CellStore(self.out, size.name, size.as_dict())
+        self.store = CellStore(self.record, size.name, size.as_dict())
         self.all_tasks = size.tasks + size.held_out_tasks
 
     def wants(self, row: str) -> bool:
@@ -116,15 +126,30 @@ class Benchmark:
         """``row`` is wanted and measured at training seed ``seed`` (the size's single-seed rows at its first)."""
         return self.wants(row) and self.size.runs_at(row, seed)
 
+    def unit_rows(self, seed: int) -> list[str]:
+        """The rows a (seed, variant) unit measures."""
+        return [r for r in self.rows if self.size.runs_at(r, seed)]
+
+    def pending_variants(self, seed: int) -> list[int]:
+        """The variants of ``seed`` whose unit has not run to its end with the rows wanted now."""
+        rows = self.unit_rows(seed)
+        return [v for v in self.size.variants if not self.store.unit_complete(unit_name(seed, v), rows)]
+
     # --- the whole run ----------------------------------------------------------------------------
     def run(self) -> list[dict]:
         size = self.size
-        human = stages.human_videos(
-            self.out, size.human_clips_per_class, size.prompts_per_task, size.variants
-        )
         for variant in size.variants:
             if self.wants("random_play"):
                 self.random_play(variant)
+        pending = {seed: self.pending_variants(seed) for seed in size.seeds}
+        done = [unit_name(s, v) for s in size.seeds for v in size.variants if v not in pending[s]]
+        if done:
+            print(f"units already run to their end (in '{self.record}'), skipped: {', '.join(done)}")
+        if not any(pending.values()):
+            return self.store.all_cells()
+        human = stages.human_videos(
+            self.out, size.human_clips_per_class, size.prompts_per_task, size.variants
+        )
         human_aa = None
         if any(map(self.wants, AGENT_AGNOSTIC_ROWS)):
             human_aa = stages.human_videos(
@@ -140,7 +165,7 @@ class Benchmark:
                                      agent_agnostic=row in AGENT_AGNOSTIC_ROWS, workspace_clips=True)
             for row in WORKSPACE_CLIPS_ROWS if self.wants(row)
         }  # fmt: skip
-        for seed in size.seeds:
+        for seed in (s for s in size.seeds if pending[s]):
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
             encoders_aa = human_aa and stages.encoders(
                 self.out,
@@ -156,13 +181,17 @@ class Benchmark:
                                      name="encoders_" + row.removeprefix("vip_"))
                 for row, data in human_wc.items()
             }  # fmt: skip
-            for variant in size.variants:
+            for variant in pending[seed]:
+                first = len(self.store.seen)
                 prompts = self.prompt_sets(human, variant)
                 agent_agnostic = human_aa and (
                     encoders_aa,
                     self.prompt_sets(human_aa, variant, AGENT_AGNOSTIC),
                 )
                 self.variant_seed(variant, seed, encoders, prompts, human, agent_agnostic, encoders_wc)
+                self.store.complete_unit(
+                    unit_name(seed, variant), self.unit_rows(seed), self.store.seen[first:]
+                )
         return self.store.all_cells()
 
     def prompt_sets(self, human: Path, variant: int, suffix: str | None = None) -> dict[str, Path]:
@@ -249,12 +278,15 @@ class Benchmark:
             policy.close()
         for baseline in (size.act, size.diffusion):
             name = baseline.policy_type
-            if self.wants_at(f"{name}_play", seed):
+            play_cells = [cell_id(f"{name}_play", variant, t, seed) for t in self.all_tasks]
+            if self.wants_at(f"{name}_play", seed) and not self.store.stored(play_cells):
                 checkpoint = self.train_baseline(folder, logs, f"{name}_play", play, seed, baseline)
                 self.unprompted_cells(f"{name}_play", SavedPolicy(checkpoint), variant, seed, self.all_tasks)
             experts_here = size.expert_variants is None or variant in size.expert_variants
             if self.wants_at(f"{name}_expert", seed) and experts_here:
                 for task in size.tasks:  # the single-task upper reference of the paper's tasks
+                    if self.store.stored([cell_id(f"{name}_expert", variant, task, seed)]):
+                        continue  # measured: neither its demos nor its training are needed
                     demos = stages.lerobot_dataset(
                         self.out / f"v{variant}" / f"expert_{task}", self.out / "logs" / f"expert_v{variant}_{task}.log",
                         variant, size.expert_episodes, size.image_size, behaviour=f"expert:{task}",
@@ -388,7 +420,7 @@ class Benchmark:
         tier = next(iter(prompts))
         prompt_set = PromptSet.from_json(prompts[tier])
         for task in self.size.tasks:
-            gif = self.out / "media" / f"v{variant}_s{seed}_{task}.gif"
+            gif = self.record / "media" / f"v{variant}_s{seed}_{task}.gif"
             if gif.exists():
                 continue
             video = prompt_set.video_for(task, 0)
