@@ -95,6 +95,11 @@ class ViPConfig(PreTrainedConfig):
             to values) or "medoid" (the retrieved episode nearest the mean key) (key/value design).
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
+        value_smoothing: training on means of values (key/value design): the probability that a training
+            sample's value v^r is replaced by the mean of the values of its episode's k nearest library episodes
+            in value space (itself included; k = knn_k on the library). Retrieval hands the policy the mean of k
+            values; trained on single values only, the policy meets means for the first time at test. Label-free:
+            v^r is the robot's own trajectory.
     """
 
     # Inputs / outputs
@@ -147,6 +152,7 @@ class ViPConfig(PreTrainedConfig):
     value_dim: int = 64
     value_aggregate: str = "mean"
     knn_smoothing: float = 0.0
+    value_smoothing: float = 0.0
 
     # Training presets
     optimizer_lr: float = 3e-4
@@ -195,10 +201,11 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.value_aggregate={self.value_aggregate!r} is not supported; choose one of {VALUE_AGGREGATES}."
             )
-        if not 0.0 <= self.knn_smoothing <= 1.0:
-            raise ValueError(
-                f"ViPConfig.knn_smoothing must be a probability in [0, 1], got {self.knn_smoothing}."
-            )
+        for name in ("knn_smoothing", "value_smoothing"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(
+                    f"ViPConfig.{name} must be a probability in [0, 1], got {getattr(self, name)}."
+                )
         if self.value_points < 2 or self.value_dim < 1:
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."

@@ -117,6 +117,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         value_aggregate: "medoid" or "mean" (``episode_values.VALUE_AGGREGATES``), key/value design only.
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
+        value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced
+            by the mean of its episode's k nearest library values (Euclidean on the standardised values).
         library: D^e (and the values), built from the training dataset; saved as the step's state.
     """
 
@@ -133,6 +135,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     design: str = "paper"
     value_aggregate: str = "medoid"
     knn_smoothing: float = 0.0
+    value_smoothing: float = 0.0
     library: EmbeddingLibrary | None = field(default=None, repr=False)
     # (N, R) backbone features f^b(x^r_i) in library row order, for similarity="dvd", and the fingerprint of the
     # feature encoder that computed them (VideoEncoder.fingerprint)
@@ -148,12 +151,14 @@ class ViPPromptRetrievalStep(ProcessorStep):
         self._encoder_loaded_from: str | None = None
         self._cache: dict[tuple, dict[str, torch.Tensor]] = {}
         self._neighbourhood_means: torch.Tensor | None = None  # (N, D), for knn_smoothing
+        self._value_neighbourhood_means: torch.Tensor | None = None  # (N, V), for value_smoothing
         self._policy_settings = dict(_LAST_LOADED_POLICY_SETTINGS) if self.use_policy_settings else {}
         if self.use_policy_settings:
             _LAST_LOADED_POLICY_SETTINGS.clear()  # taken by this step only
         KnnK.parse(self.knn_k)
-        if not 0.0 <= self.knn_smoothing <= 1.0:
-            raise ValueError(f"knn_smoothing must be a probability in [0, 1], got {self.knn_smoothing}.")
+        for name in ("knn_smoothing", "value_smoothing"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {getattr(self, name)}.")
         if self.design not in DESIGNS:
             raise ValueError(f"ViPPromptRetrievalStep.design={self.design!r}: choose one of {DESIGNS}.")
         if self.value_aggregate not in VALUE_AGGREGATES:
@@ -299,7 +304,15 @@ class ViPPromptRetrievalStep(ProcessorStep):
         library = self._require_library(self.similarity)
         if library.values is None:
             raise ValueError("The key/value design's library holds no values (see conditioning_for_rows).")
-        values = library.values.index_select(0, library.rows_of_episodes(torch.as_tensor(episodes)))
+        rows = library.rows_of_episodes(torch.as_tensor(episodes))
+        values = library.values.index_select(0, rows)  # (B, V)
+        if self.value_smoothing > 0:  # training on means of values, as retrieval hands them over
+            if self._value_neighbourhood_means is None:
+                k = KnnK.parse(self.knn_k).resolve(len(library))
+                self._value_neighbourhood_means = library.value_neighbourhood_means(k)
+            smoothed = self._value_neighbourhood_means.index_select(0, rows)
+            replace = torch.rand(len(rows)) < self.value_smoothing  # (B,)
+            values = torch.where(replace[:, None], smoothed, values)
         observation = dict(transition[TransitionKey.OBSERVATION])
         embedding = observation[OBS_VIDEO_EMBEDDING]
         observation[OBS_EPISODE_VALUE] = (
@@ -322,6 +335,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "design": self.design,
             "value_aggregate": self.value_aggregate,
             "knn_smoothing": self.knn_smoothing,
+            "value_smoothing": self.value_smoothing,
         }
 
     def state_dict(self) -> dict[str, torch.Tensor]:
@@ -613,6 +627,7 @@ def make_vip_pre_post_processors(
         design=config.design,
         value_aggregate=config.value_aggregate,
         knn_smoothing=config.knn_smoothing,
+        value_smoothing=config.value_smoothing,
         library=library,
         dvd_features=dvd_features,
         dvd_features_encoder=dvd_features_encoder,

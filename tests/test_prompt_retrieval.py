@@ -325,6 +325,27 @@ def test_key_value_training_batches_get_their_own_episode_value(library, encoder
         make_step(library, encoder_dir, design="key_value").conditioning_for_rows(torch.tensor([0]))
 
 
+def test_value_smoothing_trains_on_means_of_values_of_episodes_that_moved_alike(library, encoder_dir):
+    from lerobot.lerobot_types import TransitionKey
+
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+
+    # values on a line: episode row i's 2 nearest values are itself and its neighbour on the line
+    position = torch.tensor([0.0, 1.0, 10.0, 12.0, 30.0] + [100.0 * i for i in range(1, len(library) - 4)])
+    values = torch.stack([position, torch.zeros_like(position)], dim=1)[: len(library)]  # (N, 2)
+    kv_library = EmbeddingLibrary(library.embeddings, library.episode_index, values=values)
+    episodes = [int(library.episode_index[r]) for r in (0, 2, 4)]
+    batch = _training_batch(kv_library, episodes)
+    smoothed = make_step(kv_library, encoder_dir, design="key_value", value_smoothing=1.0)(batch)
+    torch.testing.assert_close(
+        smoothed[TransitionKey.OBSERVATION][OBS_EPISODE_VALUE][:, 0], torch.tensor([0.5, 11.0, 21.0])
+    )  # (0 + 1) / 2, (10 + 12) / 2, (30 + 12) / 2: k = 2 nearest in value space, itself included
+    kept = make_step(kv_library, encoder_dir, design="key_value", value_smoothing=0.0)(batch)
+    torch.testing.assert_close(kept[TransitionKey.OBSERVATION][OBS_EPISODE_VALUE], values[[0, 2, 4]])
+    with pytest.raises(ValueError, match="value_smoothing must be a probability"):
+        make_step(kv_library, encoder_dir, design="key_value", value_smoothing=-0.1)
+
+
 @pytest.mark.parametrize("aggregate", ["mean", "medoid"])
 def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
     library, encoder_dir, prompt_dir, pixel_encoder, aggregate
