@@ -282,3 +282,20 @@ def test_a_run_keeps_the_datasets_cache_in_its_own_folder_unless_the_user_chose_
     monkeypatch.setenv("HF_DATASETS_CACHE", "/elsewhere")
     keep_datasets_cache_in(tmp_path / "run")
     assert os.environ["HF_DATASETS_CACHE"] == "/elsewhere"
+
+
+def test_every_stage_runs_this_checkouts_code_whatever_the_environment_points_at(tmp_path, monkeypatch):
+    """The cached venv is shared by clones and its editable install points at one of them: a stage's CLI (here a
+    stand-in) must import lerobot_vip from this checkout, even with another copy earlier on the path."""
+    import sys
+
+    from eval.benchmark.stages import REPO_ROOT, run
+
+    decoy = tmp_path / "other_clone"
+    (decoy / "lerobot_vip").mkdir(parents=True)
+    (decoy / "lerobot_vip" / "__init__.py").write_text("")
+    monkeypatch.setenv("PYTHONPATH", str(decoy))
+    monkeypatch.chdir(tmp_path)
+    log = tmp_path / "which.log"
+    run([sys.executable, "-c", "import lerobot_vip; print(lerobot_vip.__file__)"], log, quiet=True)
+    assert log.read_text().strip() == str(REPO_ROOT / "lerobot_vip" / "__init__.py")

@@ -45,6 +45,9 @@ from pathlib import Path
 import numpy as np
 
 EXPERT_SEED = 4_000_000
+# this checkout: every stage's CLI imports its code from here, whichever clone the shared environment's editable
+# install points at (two clones sharing one cached venv would otherwise run each other's code)
+REPO_ROOT = Path(__file__).resolve().parents[2]
 STAGE_TIME_SUFFIX = ".seconds.json"  # beside a stage's log: how long its last completed run took
 
 
@@ -84,6 +87,7 @@ def run(cmd: list[str], log_file: Path, quiet: bool = False) -> None:
     start = time.perf_counter()
     env = {
         **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(REPO_ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]),
         "HF_HUB_OFFLINE": "1",
         "WANDB_MODE": "disabled",
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
