@@ -243,6 +243,12 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     assert {c["episodes"] for c in ours} == {1}
     assert {c["episodes"] for c in results["cells"] if c["row"] in ("vip_oracle", "random_play")} == {2}
 
+    # every training's weights are fingerprinted in the record, so a unit retrained elsewhere is caught
+    artifacts = json.loads((out / "artifacts.json").read_text())
+    assert {"s0/encoders", "s0/encoders_agent_agnostic", "s0_v1/train_vip", "s0_v1/train_act_play"} <= set(
+        artifacts
+    )
+    assert all(len(d) == 1 for d in artifacts.values())
     unit = json.loads((out / "units" / "s0_v1.json").read_text())  # the (seed, variant) ran to its end
     assert set(unit["rows"]) == set(rows) and len(unit["cells"]) == len(
         [c for c in results["cells"] if c.get("seed") == 0]
@@ -260,7 +266,15 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     # another machine: the committed record without any artifact goes on where it stopped, builds nothing
     record = tmp_path / "committed_record"
     record.mkdir()
-    for name in ("benchmark.json", "cells", "units", "media", "invocations.json", "stage_seconds.json"):
+    for name in (
+        "benchmark.json",
+        "cells",
+        "units",
+        "media",
+        "invocations.json",
+        "stage_seconds.json",
+        "artifacts.json",
+    ):
         if (out / name).is_dir():
             shutil.copytree(out / name, record / name)
         elif (out / name).exists():
@@ -299,3 +313,29 @@ def test_every_stage_runs_this_checkouts_code_whatever_the_environment_points_at
     log = tmp_path / "which.log"
     run([sys.executable, "-c", "import lerobot_vip; print(lerobot_vip.__file__)"], log, quiet=True)
     assert log.read_text().strip() == str(REPO_ROOT / "lerobot_vip" / "__init__.py")
+
+
+def test_a_retrained_artifact_with_other_weights_is_kept_beside_the_first(tmp_path, capsys):
+    store = CellStore(tmp_path / "record", "smoke", SIZES["smoke"].as_dict())
+    weights = tmp_path / "ckpt"
+    weights.mkdir()
+    (weights / "model.safetensors").write_bytes(b"first training")
+    first = store.note_weights("s0_v1/train_vip", weights)
+    assert (
+        store.note_weights("s0_v1/train_vip", weights) == first and len(first) == 1
+    )  # the same: nothing new
+    (weights / "model.safetensors").write_bytes(b"trained again elsewhere")
+    both = store.note_weights("s0_v1/train_vip", weights)
+    assert (
+        len(both) == 2
+        and both[0] == first[0]
+        and "trained again with other weights" in capsys.readouterr().out
+    )
+    assert json.loads((tmp_path / "record" / "artifacts.json").read_text()) == {"s0_v1/train_vip": both}
+    text = build_report(
+        {**_results([]), "artifacts": {"s0_v1/train_vip": both, "s0/encoders": first}}, tmp_path
+    )
+    assert (
+        "trained again with other weights" in text and "s0_v1/train_vip" in text and "s0/encoders" not in text
+    )
+    assert "trained again" not in build_report(_results([]), tmp_path)

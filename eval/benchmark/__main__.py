@@ -87,11 +87,14 @@ def _write_json(path: Path, payload) -> None:
     os.replace(tmp, path)
 
 
+def read_json(path: Path, default):
+    return json.loads(path.read_text()) if path.exists() else default
+
+
 def read_invocations(out: Path) -> list[dict]:
     """Every invocation of this record so far (a resumed run is several; one killed before its end has
     ``finished: null`` and the minutes up to its last measured cell)."""
-    path = out / "invocations.json"
-    return json.loads(path.read_text()) if path.exists() else []
+    return read_json(out / "invocations.json", [])
 
 
 def run_benchmark(
@@ -127,6 +130,7 @@ def run_benchmark(
         "minutes": (time.perf_counter() - start) / 60,
         "cells": cells,
         "stage_seconds": recorded_stage_times(out, record),  # what each artifact cost, for the time table
+        "artifacts": read_json(record / "artifacts.json", {}),  # weight digests of every training
     }
     # every invocation of this record (a resumed run is several), so the report can say what the whole run cost
     this.update(minutes=results["minutes"], finished=time.strftime("%Y-%m-%d %H:%M:%S"))
@@ -160,6 +164,7 @@ def partial_report(
         "rows": list(rows or size.rows), "provenance": provenance("eval.benchmark", argv), "partial": True,
         "minutes": float("nan"), "invocations": invocations, "cells": cells,
         "stage_seconds": recorded_stage_times(out, record),
+        "artifacts": read_json(record / "artifacts.json", {}),
     }  # fmt: skip
     (record / "results_partial.json").write_text(json.dumps(results, indent=1))
     path = record / "REPORT_PARTIAL.md"

@@ -16,6 +16,7 @@ units still to do only.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -138,6 +139,23 @@ class CellStore:
             self._unit_path(unit), {"unit": unit, "rows": sorted(rows), "cells": sorted(set(cells))}
         )
 
+    def note_weights(self, artifact: str, folder: Path) -> list[str]:
+        """Record the digest of a trained artifact's weights (``weights_digest``) under ``artifact`` in
+        ``<out>/artifacts.json``; the digests recorded so far. A unit resumed on another machine trains its
+        checkpoints again: its cells are comparable only if that gives the same weights, so a different digest is
+        kept beside the first, printed, and named in the report."""
+        path = self.out / "artifacts.json"
+        known = json.loads(path.read_text()) if path.exists() else {}
+        digest = weights_digest(folder)
+        digests = known.setdefault(artifact, [])
+        if digest not in digests:
+            if digests:
+                print(f"WARNING: {artifact} was trained again with other weights than in an earlier invocation "
+                      f"({digests[0][:12]} -> {digest[:12]}): its unit's cells now come from both trainings")  # fmt: skip
+            digests.append(digest)
+            _atomic_write(path, known)
+        return digests
+
     def all_cells(self) -> list[dict]:
         cells = [json.loads(p.read_text()) for p in sorted(self.root.rglob("*.json"))]
         stale = [c["cell"] for c in cells if c.get("benchmark_version") != BENCHMARK_VERSION]
@@ -154,3 +172,12 @@ def _atomic_write(path: Path, payload: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(payload, indent=1))
     os.replace(tmp, path)
+
+
+def weights_digest(folder: Path) -> str:
+    """sha256 over the weight files (*.safetensors) under ``folder``, by relative name."""
+    h = hashlib.sha256()
+    for f in sorted(Path(folder).rglob("*.safetensors")):
+        h.update(str(f.relative_to(folder)).encode())
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()

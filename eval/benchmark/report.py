@@ -119,6 +119,7 @@ def build_report(results: dict, out: Path) -> str:
             if results.get("partial")
             else f" Regenerate this file from results.json alone: `python -m eval.benchmark.report {out}`."
         ),
+        *_retrained(results),
         "",
         f"Protocol: variants {variants}; tasks {', '.join(tasks)}; {size['prompts_per_task']} held-out human prompts "
         f"per task and tier; {size['episodes']} episodes per (row, variant, task, prompt, seed), "
@@ -380,6 +381,15 @@ def _time_per_stage(results: dict) -> list[str]:
         lines.append(f"| {kind} | {len(seconds)} | {sum(seconds) / 60:.1f} | {np.mean(seconds) / 60:.1f} |")
     lines.append(f"| rollouts of the measured cells | — | {rollout / 60:.1f} | — |")
     return lines
+
+
+def _retrained(results: dict) -> list[str]:
+    """A warning line when a resumed run trained an artifact again with other weights (artifacts.json)."""
+    twice = sorted(a for a, digests in (results.get("artifacts") or {}).items() if len(digests) > 1)
+    if not twice:
+        return []
+    return ["", f"**Warning:** trained again with other weights when the run was resumed on another machine, so the "
+            f"cells of their units come from two trainings of the same seed and data: {', '.join(twice)}."]  # fmt: skip
 
 
 def _minutes(results: dict) -> str:

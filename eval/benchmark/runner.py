@@ -167,6 +167,7 @@ class Benchmark:
         }  # fmt: skip
         for seed in (s for s in size.seeds if pending[s]):
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
+            self.store.note_weights(f"s{seed}/{encoders.name}", encoders)
             encoders_aa = human_aa and stages.encoders(
                 self.out,
                 human_aa,
@@ -181,6 +182,9 @@ class Benchmark:
                                      name="encoders_" + row.removeprefix("vip_"))
                 for row, data in human_wc.items()
             }  # fmt: skip
+            for trained in (encoders_aa, *encoders_wc.values()):
+                if trained:
+                    self.store.note_weights(f"s{seed}/{trained.name}", trained)
             for variant in pending[seed]:
                 first = len(self.store.seen)
                 prompts = self.prompt_sets(human, variant)
@@ -389,17 +393,21 @@ class Benchmark:
         )  # fmt: skip
 
     def train(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, args: list[str]) -> Path:
-        return stages.lerobot_train(
+        checkpoint = stages.lerobot_train(
             folder / f"train_{name}", logs / f"train_{name}.log", dataset, seed, self.size.train_steps,
             self.size.batch_size, args,
         )  # fmt: skip
+        self.store.note_weights(f"{logs.name}/train_{name}", checkpoint)
+        return checkpoint
 
     def train_baseline(self, folder: Path, logs: Path, name: str, dataset: Path, seed: int, baseline) -> Path:
         features = stages.BASELINE_INPUT_FEATURES.format(s=self.size.image_size)
-        return stages.lerobot_train(
+        checkpoint = stages.lerobot_train(
             folder / f"train_{name}", logs / f"train_{name}.log", dataset, seed, baseline.steps, baseline.batch_size,
             [f"--policy.type={baseline.policy_type}", features, *baseline.args],
         )  # fmt: skip
+        self.store.note_weights(f"{logs.name}/train_{name}", checkpoint)
+        return checkpoint
 
     # --- cells --------------------------------------------------------------------------------------
     def _base(self, row: str, variant: int, task: str, seed: int | None, prompted: bool = False) -> dict:
