@@ -22,7 +22,7 @@ import shlex
 import time
 from pathlib import Path
 
-from eval.benchmark.cells import BENCHMARK_VERSION, CellStore
+from eval.benchmark.cells import BENCHMARK_VERSION, CellStore, atomic_write_json
 from eval.benchmark.report import build_report, write_report
 from eval.benchmark.runner import Benchmark
 from eval.benchmark.sizes import ALL_ROWS, SIZES, BenchmarkSize, get_size
@@ -81,12 +81,6 @@ def recorded_stage_times(out: Path, record: Path) -> list[dict]:
     return merged
 
 
-def _write_json(path: Path, payload) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(payload, indent=1))
-    os.replace(tmp, path)
-
-
 def read_json(path: Path, default):
     return json.loads(path.read_text()) if path.exists() else default
 
@@ -117,7 +111,7 @@ def run_benchmark(
 
     def keep_time() -> None:
         this["minutes"] = (time.perf_counter() - start) / 60
-        _write_json(record / "invocations.json", invocations)
+        atomic_write_json(record / "invocations.json", invocations)
 
     benchmark.store.on_measured = keep_time
     cells = benchmark.run()
@@ -134,7 +128,7 @@ def run_benchmark(
     }
     # every invocation of this record (a resumed run is several), so the report can say what the whole run cost
     this.update(minutes=results["minutes"], finished=time.strftime("%Y-%m-%d %H:%M:%S"))
-    _write_json(record / "invocations.json", invocations)
+    atomic_write_json(record / "invocations.json", invocations)
     results["invocations"] = invocations
     (record / "results.json").write_text(json.dumps(results, indent=1))
     report = write_report(record)

@@ -76,7 +76,7 @@ class CellStore:
             if added:
                 print(f"'{self.out}': rows added to size {size_name!r} since this run started: {added}")
                 have = {**wanted, "rows_added": sorted({*have.get("rows_added", []), *added})}
-                _atomic_write(manifest, have)
+                atomic_write_json(manifest, have)
             if {k: v for k, v in have.items() if k != "rows_added"} != wanted:
                 what = (
                     f"size {have.get('size')!r}"
@@ -91,7 +91,7 @@ class CellStore:
                 )
         else:
             self.out.mkdir(parents=True, exist_ok=True)
-            _atomic_write(manifest, wanted)
+            atomic_write_json(manifest, wanted)
         self.root.mkdir(parents=True, exist_ok=True)
         self.seen: list[str] = []  # every cell id read or measured by this process, in order (for units)
         self.on_measured: Callable[[], None] | None = None  # called after each newly measured cell
@@ -109,7 +109,7 @@ class CellStore:
         self.seen.append(cid)
         if cell is None:
             cell = {"cell": cid, "benchmark_version": BENCHMARK_VERSION, **measure()}
-            _atomic_write(self.path(cid), cell)
+            atomic_write_json(self.path(cid), cell)
             if self.on_measured is not None:
                 self.on_measured()
         return cell
@@ -135,7 +135,7 @@ class CellStore:
 
     def complete_unit(self, unit: str, rows: list[str], cells: list[str]) -> None:
         """Record that ``unit`` measured ``rows`` to the end; ``cells``: its cell ids."""
-        _atomic_write(
+        atomic_write_json(
             self._unit_path(unit), {"unit": unit, "rows": sorted(rows), "cells": sorted(set(cells))}
         )
 
@@ -153,7 +153,7 @@ class CellStore:
                 print(f"WARNING: {artifact} was trained again with other weights than in an earlier invocation "
                       f"({digests[0][:12]} -> {digest[:12]}): its unit's cells now come from both trainings")  # fmt: skip
             digests.append(digest)
-            _atomic_write(path, known)
+            atomic_write_json(path, known)
         return digests
 
     def all_cells(self) -> list[dict]:
@@ -167,7 +167,8 @@ class CellStore:
         return cells
 
 
-def _atomic_write(path: Path, payload: dict) -> None:
+def atomic_write_json(path: Path, payload) -> None:
+    """Write ``payload`` as JSON to ``path`` through a ``.tmp`` file and a rename: a reader never sees half a file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(payload, indent=1))
