@@ -234,14 +234,18 @@ class EmbeddingLibrary:
             [self.translate(self.embeddings[i : i + batch_size], k) for i in range(0, len(self), batch_size)]
         )
 
-    def value_neighbourhood_means(self, k: int) -> torch.Tensor:
+    def value_neighbourhood_means(self, k: int, batch_size: int = 1024) -> torch.Tensor:
         """(N, V): row i = the mean of the values of the k entries whose values are nearest entry i's (Euclidean
-        on the standardised values, itself included): a mean of k values of episodes that moved alike."""
+        on the standardised values, itself included): a mean of k values of episodes that moved alike. Distances
+        in batches of rows, as ``neighbourhood_means`` (a (batch, N) block at a time, not N x N)."""
         if self.values is None:
             raise ValueError("value_neighbourhood_means needs a library with values (the key/value design).")
         values = self.values.float()
-        nearest = torch.cdist(values, values).topk(k, dim=1, largest=False).indices  # (N, k)
-        return values[nearest].mean(dim=1).to(self.values.dtype)
+        means = []
+        for i in range(0, len(values), batch_size):
+            nearest = torch.cdist(values[i : i + batch_size], values).topk(k, dim=1, largest=False).indices
+            means.append(values[nearest].mean(dim=1))  # (batch, V)
+        return torch.cat(means).to(self.values.dtype)
 
     def with_similarity(self, similarity: str) -> EmbeddingLibrary:
         """The same entries searched with another similarity (an index of the same kind is rebuilt for it)."""
