@@ -338,4 +338,50 @@ def test_a_retrained_artifact_with_other_weights_is_kept_beside_the_first(tmp_pa
     assert (
         "trained again with other weights" in text and "s0_v1/train_vip" in text and "s0/encoders" not in text
     )
+
     assert "trained again" not in build_report(_results([]), tmp_path)
+
+
+def test_each_cell_names_the_training_it_was_measured_with_and_the_report_counts_them(tmp_path):
+    store = CellStore(tmp_path / "record", "smoke", SIZES["smoke"].as_dict())
+    weights = tmp_path / "ckpt"
+    weights.mkdir()
+
+    def measure(variant, task):
+        cell = {
+            "row": "random_play",
+            "variant": variant,
+            "task": task,
+            "seed": 0,
+            "episodes": 1,
+            "success": 0.0,
+        }
+        return store.get_or_run(cell_id("random_play", variant, task, 0), lambda: cell)
+
+    old = {
+        "cell": "random_play/v1/s0/open_drawer",
+        "row": "random_play",
+        "variant": 1,
+        "task": "open_drawer",
+        "seed": 0,
+        "episodes": 1,
+        "success": 0.0,
+    }  # measured before cells named their digests
+    (weights / "model.safetensors").write_bytes(b"first training")
+    first = store.note_weights("s0_v1/train_vip", weights)[0]
+    store.note_weights("s0_v2/train_vip", weights)
+    before = measure(1, "close_drawer")
+    (weights / "model.safetensors").write_bytes(b"trained again elsewhere")
+    second = store.note_weights("s0_v1/train_vip", weights)[1]
+    after = [measure(1, "push_cup_forward"), measure(1, "turn_faucet_right")]
+    assert before["artifacts"] == {"s0_v1/train_vip": first}  # its own unit's trainings, not s0_v2's
+    assert all(c["artifacts"]["s0_v1/train_vip"] == second for c in after)
+    assert measure(2, "close_drawer")["artifacts"] == {"s0_v2/train_vip": first}
+    other_seed = store.get_or_run(cell_id("random_play", 1, "close_drawer", 1), lambda: {**old, "seed": 1})
+    assert "artifacts" not in other_seed
+    cells = [old, before, *after, other_seed]
+    text = build_report(
+        {**_results(cells), "artifacts": json.loads((tmp_path / "record" / "artifacts.json").read_text())},
+        tmp_path,
+    )
+    assert f"- s0_v1/train_vip: {first[:12]}: 2, {second[:12]}: 2 cells" in text

@@ -94,6 +94,7 @@ class CellStore:
             atomic_write_json(manifest, wanted)
         self.root.mkdir(parents=True, exist_ok=True)
         self.seen: list[str] = []  # every cell id read or measured by this process, in order (for units)
+        self.digests: dict[str, str] = {}  # artifact -> digest of the weights this process trained or reused
         self.on_measured: Callable[[], None] | None = None  # called after each newly measured cell
 
     def path(self, cid: str) -> Path:
@@ -109,10 +110,24 @@ class CellStore:
         self.seen.append(cid)
         if cell is None:
             cell = {"cell": cid, "benchmark_version": BENCHMARK_VERSION, **measure()}
+            provenance = self.provenance(cell)
+            if provenance:
+                cell["artifacts"] = provenance
             atomic_write_json(self.path(cid), cell)
             if self.on_measured is not None:
                 self.on_measured()
         return cell
+
+    def provenance(self, cell: dict) -> dict[str, str]:
+        """The weight digests a newly measured cell was measured with: every artifact of its training seed
+        (``s<seed>/...``: the encoders) and of its unit (``s<seed>_v<variant>/...``: the trainings) this process
+        has trained or reused so far. A superset of what the cell read (a resumed unit builds all it needs
+        before measuring), enough to tell which of two trainings of one artifact a cell came from."""
+        seed, variant = cell.get("seed"), cell.get("variant")
+        if seed is None:
+            return {}
+        prefixes = (f"s{seed}/", f"s{seed}_v{variant}/")
+        return {a: d for a, d in sorted(self.digests.items()) if a.startswith(prefixes)}
 
     def stored(self, cids: list[str]) -> bool:
         """Whether every cell of ``cids`` is stored (then they count as seen: a row whose artifact, say a
@@ -143,10 +158,12 @@ class CellStore:
         """Record the digest of a trained artifact's weights (``weights_digest``) under ``artifact`` in
         ``<out>/artifacts.json``; the digests recorded so far. A unit resumed on another machine trains its
         checkpoints again: its cells are comparable only if that gives the same weights, so a different digest is
-        kept beside the first, printed, and named in the report."""
+        kept beside the first, printed, and named in the report; each cell measured from here on names the
+        digests it was measured with (``provenance``), so the report counts the cells of each training."""
         path = self.out / "artifacts.json"
         known = json.loads(path.read_text()) if path.exists() else {}
         digest = weights_digest(folder)
+        self.digests[artifact] = digest
         digests = known.setdefault(artifact, [])
         if digest not in digests:
             if digests:

@@ -384,12 +384,30 @@ def _time_per_stage(results: dict) -> list[str]:
 
 
 def _retrained(results: dict) -> list[str]:
-    """A warning line when a resumed run trained an artifact again with other weights (artifacts.json)."""
-    twice = sorted(a for a, digests in (results.get("artifacts") or {}).items() if len(digests) > 1)
+    """A warning when a resumed run trained an artifact again with other weights (artifacts.json), with how many
+    cells of its seed or unit each training measured (a cell names its digests; one without them was measured
+    before cells did, with the artifact's first training)."""
+    artifacts = results.get("artifacts") or {}
+    twice = sorted(a for a, digests in artifacts.items() if len(digests) > 1)
     if not twice:
         return []
-    return ["", f"**Warning:** trained again with other weights when the run was resumed on another machine, so the "
-            f"cells of their units come from two trainings of the same seed and data: {', '.join(twice)}."]  # fmt: skip
+    lines = ["", "**Warning:** trained again with other weights when the run was resumed on another machine, so "
+             "the cells of their seed or unit come from two trainings of the same seed and data (cells measured "
+             "with each training, in the order they were trained):"]  # fmt: skip
+    for artifact in twice:
+        seed_unit = artifact.split("/")[0]  # "s0" (encoders) or "s0_v1" (a training of that unit)
+        seed, _, variant = seed_unit.partition("_v")
+        mine = [
+            c for c in results.get("cells", [])
+            if f"s{c.get('seed')}" == seed and (not variant or str(c.get("variant")) == variant)
+        ]  # fmt: skip
+        counts = [
+            sum((c.get("artifacts") or {}).get(artifact, artifacts[artifact][0]) == digest for c in mine)
+            for digest in artifacts[artifact]
+        ]
+        per_training = ", ".join(f"{d[:12]}: {n}" for d, n in zip(artifacts[artifact], counts, strict=True))
+        lines.append(f"- {artifact}: {per_training} cells")
+    return lines
 
 
 def _minutes(results: dict) -> str:
