@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from eval.camera_visibility import camera_report
+from eval.provenance import machine
 from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay, rollout, scripted_expert
 from lerobot_vip.envs.tabletop.scene import SCENE_VERSION
 from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
@@ -150,7 +151,7 @@ def main() -> None:
             "mujoco": mujoco.__version__,
             "numpy": np.__version__,
         },
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "machine": machine(),
         "load_average_at_start": os.getloadavg(),
         "image_size": size,
     }

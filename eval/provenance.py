@@ -23,6 +23,23 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or the platform's processor string where there is none: float
+    kernels, and so trained weights, may differ between CPU models."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def machine() -> str:
+    """This machine in words: ``x86_64, 2 cores (AMD EPYC)``."""
+    return f"{platform.machine()}, {os.cpu_count()} cores ({cpu_model()})"
+
+
 def provenance(module: str, argv: list[str] | None = None) -> dict:
     """{"command", "versions", "machine"} for a result made by ``python -m module`` with ``argv``
     (None: this process's own arguments)."""
@@ -30,7 +47,7 @@ def provenance(module: str, argv: list[str] | None = None) -> dict:
     return {
         "command": f"python -m {module} " + " ".join(args),
         "versions": package_versions(),
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "machine": machine(),
     }
 
 

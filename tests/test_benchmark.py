@@ -12,6 +12,7 @@ from eval.benchmark.__main__ import keep_datasets_cache_in, parse_args
 from eval.benchmark.cells import BENCHMARK_VERSION, BenchmarkMismatchError, CellStore, cell_id
 from eval.benchmark.report import build_report, load_results
 from eval.benchmark.sizes import SIZES
+from eval.provenance import machine
 
 
 def test_unknown_size_and_rows_are_refused_with_the_accepted_names(capsys):
@@ -287,6 +288,8 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     assert len(again["invocations"]) == 3 and {s["stage"] for s in again["stage_seconds"]} == {
         s["stage"] for s in results["stage_seconds"]
     }
+    # each invocation names its machine, CPU model included (weights may differ between CPU models)
+    assert all(i["machine"] == machine() and "cores (" in i["machine"] for i in again["invocations"])
 
 
 def test_a_run_keeps_the_datasets_cache_in_its_own_folder_unless_the_user_chose_one(tmp_path, monkeypatch):

@@ -27,7 +27,7 @@ from eval.benchmark.report import build_report, write_report
 from eval.benchmark.runner import Benchmark
 from eval.benchmark.sizes import ALL_ROWS, SIZES, BenchmarkSize, get_size
 from eval.benchmark.stages import stage_times
-from eval.provenance import provenance
+from eval.provenance import machine, provenance
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -106,7 +106,12 @@ def run_benchmark(
     # this invocation's entry is kept up to date cell by cell, so a run killed on one machine and resumed on
     # another still counts the time it spent (up to its last cell)
     invocations = read_invocations(record)
-    this = {"minutes": 0.0, "started": time.strftime("%Y-%m-%d %H:%M:%S"), "finished": None}
+    this = {
+        "minutes": 0.0,
+        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "finished": None,
+        "machine": machine(),
+    }
     invocations.append(this)
 
     def keep_time() -> None:
