@@ -92,7 +92,8 @@ class ViPConfig(PreTrainedConfig):
             and last frame, i.e. what changed).
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
         value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
-            to values) or "medoid" (the retrieved episode nearest the mean key) (key/value design).
+            to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
+            of the k values nearest their value-space medoid) (key/value design).
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
         value_smoothing: training on means of values (key/value design): the probability that a training

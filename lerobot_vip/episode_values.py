@@ -20,6 +20,9 @@ At inference the prompt retrieves the top-k episodes by key; the values of those
     "medoid": the value of the retrieved episode whose key is nearest the mean of the k keys (one real
               episode, so always executable; the k neighbours still vote through the mean key);
     "mean":   the mean of the k values (the paper's aggregate applied to values).
+    "mode":   the mean of the half of the k values nearest their value-space medoid: when the retrieved
+              plans fall into two groups (say, the same push made in the second or the third play segment),
+              the plan of the larger group instead of the blur between the two.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
-VALUE_AGGREGATES = ("medoid", "mean")
+VALUE_AGGREGATES = ("medoid", "mean", "mode")
 DESIGNS = ("paper", "key_value")
 
 
@@ -95,10 +98,23 @@ def medoid_row(keys: torch.Tensor, rows: torch.Tensor) -> int:
     return int(rows[int(torch.argmax(chosen @ chosen.mean(0)))])
 
 
+def mode_rows(values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    """The ceil(k / 2) of ``rows`` whose values lie nearest (L2, in the library's standardised value space) the
+    value-space medoid of the k (the one with the least summed distance to the others). values: (N, V);
+    rows: (k,) -> (ceil(k / 2),) row indices, the medoid first."""
+    chosen = values.index_select(0, rows).float()  # (k, V)
+    distances = torch.cdist(chosen, chosen)  # (k, k)
+    centre = int(torch.argmin(distances.sum(1)))
+    keep = torch.argsort(distances[centre], stable=True)[: (len(rows) + 1) // 2]
+    return rows[keep]
+
+
 def aggregate_values(values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str) -> torch.Tensor:
     """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,)."""
     if how == "medoid":
         return values[medoid_row(keys, rows)].clone()
     if how == "mean":
         return values.index_select(0, rows).mean(0)
+    if how == "mode":
+        return values.index_select(0, mode_rows(values, rows)).mean(0)
     raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")

@@ -5,7 +5,13 @@ import pytest
 import torch
 
 from lerobot_vip.embedding_library import EmbeddingLibrary
-from lerobot_vip.episode_values import aggregate_values, medoid_row, resample_trajectory, standardise
+from lerobot_vip.episode_values import (
+    aggregate_values,
+    medoid_row,
+    mode_rows,
+    resample_trajectory,
+    standardise,
+)
 
 
 def test_resampling_keeps_first_and_last_frame_and_interpolates():
@@ -28,6 +34,28 @@ def test_medoid_is_the_retrieved_episode_nearest_the_mean_key():
     )
     with pytest.raises(ValueError, match="value_aggregate='max'"):
         aggregate_values(values, keys, torch.tensor([0]), "max")
+
+
+def test_the_mode_is_the_plan_of_the_larger_group_not_the_blur_between_two():
+    # 5 plans that push early, 3 that push late (values: one 2-d plan per episode), and one unrelated episode
+    early, late = torch.tensor([1.0, 0.0]), torch.tensor([0.0, 1.0])
+    values = torch.stack(
+        [early + 0.01 * i for i in range(5)] + [late + 0.01 * i for i in range(3)] + [late * 9]
+    )
+    keys = torch.nn.functional.normalize(torch.randn(9, 4, generator=torch.Generator().manual_seed(0)), dim=1)
+    rows = torch.arange(8)  # the 8 retrieved; row 8 not among them
+    chosen = mode_rows(values, rows)
+    assert len(chosen) == 4 and set(chosen.tolist()) <= {
+        0,
+        1,
+        2,
+        3,
+        4,
+    }  # half of the 8, all from the larger group
+    mode = aggregate_values(values, keys, rows, "mode")
+    torch.testing.assert_close(mode, values[chosen].mean(0))
+    assert torch.dist(mode, early) < 0.05 < torch.dist(aggregate_values(values, keys, rows, "mean"), early)
+    assert mode_rows(values, torch.tensor([6])).tolist() == [6]  # one retrieved: itself
 
 
 def test_library_hands_over_mean_key_and_aggregated_value():
