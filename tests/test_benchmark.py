@@ -260,8 +260,21 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     killed = out / "cells" / "vip" / "v1" / "s0" / "close_drawer" / "wild" / "p0.json"
     killed.unlink()
     shutil.rmtree(out / "s0" / "v1" / "train_act_play")  # its cells are stored: it is not trained again
+    measured_for = [  # nor are the re-keyed rows' libraries and the paper design's training made again
+        out / "s0" / "v1" / name
+        for name in (
+            "play_agent_agnostic",
+            "vip_agent_agnostic",
+            "play_agent_agnostic_workspace_clips",
+            "vip_cosine",
+            "train_vip_paper_design",
+        )
+    ]
+    for path in measured_for:
+        shutil.rmtree(path)
     run_benchmark(size, out, rows, argv=[])
     assert killed.exists() and not (out / "s0" / "v1" / "train_act_play").exists()
+    assert not any(path.exists() for path in measured_for)
     assert all(p.stat().st_mtime_ns == stamps[p] for p in cells if p != killed)
 
     # another machine: the committed record without any artifact goes on where it stopped, builds nothing

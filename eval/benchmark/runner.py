@@ -232,7 +232,9 @@ class Benchmark:
                 if self.wants(row):
                     self.prompted_cells(row, policy, outcomes, variant, seed, prompts, ROW_SETTINGS[row])
             for row, setting in TABLE_I_ROWS.items():  # the paper's Table I: not zero-shot, its own table
-                if self.wants(row):
+                if self.wants(row) and not self.store.stored(
+                    self.prompted_cell_ids(row, variant, seed, ("wild",))
+                ):
                     dvd_path = self.table_i_similarity(seed, encoders, human, setting)
                     self.prompted_cells(row, policy, outcomes, variant, seed, prompts,
                                         {"similarity": "dvd", "dvd_path": str(dvd_path)}, tiers=("wild",))  # fmt: skip
@@ -257,6 +259,8 @@ class Benchmark:
             for row, encoders_row in (encoders_wc or {}).items():
                 # the same episodes' keys re-embedded by the workspace-clips encoder, not rendered again
                 hand_free = row in AGENT_AGNOSTIC_ROWS
+                if self.rekeyed_stored(row, variant, seed, agent_agnostic[1] if hand_free else prompts):
+                    continue  # measured: neither its keys nor its checkpoint are needed
                 source = play
                 if hand_free and design == "key_value":  # (rekeyed_cells skips the paper's design)
                     source = self.play_agent_agnostic(folder, logs, variant, agent_agnostic[0])
@@ -329,6 +333,18 @@ class Benchmark:
         recipe = [a for a in self.size.vip_args if not a.startswith("--policy.design=")]
         paper_in_recipe = "--policy.design=paper" in self.size.vip_args
         name = "vip" if paper_in_recipe else "vip_paper_design"  # the main training already is the paper's
+        cells: list[str] = []  # what this training is for
+        if self.wants("human_video_as_input"):
+            cells += self.prompted_cell_ids("human_video_as_input", variant, seed, tuple(prompts))
+        if self.wants("vip_paper_design") and not paper_in_recipe:
+            cells += self.prompted_cell_ids("vip_paper_design", variant, seed, tuple(prompts))
+            cells += [
+                cell_id(f"vip_paper_design_{c}", variant, t, seed)
+                for c in ("random", "oracle")
+                for t in self.all_tasks
+            ]
+        if self.store.stored(cells):
+            return  # measured: its training is not needed
         checkpoint = self.train(folder, logs, name, play, seed, ["--policy.type=vip",
                                 f"--policy.encoder_path={encoders / 'vip'}", *recipe, "--policy.design=paper"])  # fmt: skip
         policy = SavedPolicy(checkpoint)
@@ -361,6 +377,8 @@ class Benchmark:
             print(f"{row}: skipped, the vip checkpoint uses the {design!r} design (its policy reads "
                   "the keys, so they cannot be replaced without retraining)")  # fmt: skip
             return
+        if self.rekeyed_stored(row, variant, seed, prompts):
+            return  # measured: neither its keys nor its checkpoint are needed
         size = self.size
         suffix = row.removeprefix("vip_")
         if keys_from is not None:
@@ -382,6 +400,11 @@ class Benchmark:
         self.separability_cell(row, policy, outcomes, variant, seed)
         self.prompted_cells(row, policy, outcomes, variant, seed, prompts, {})
         policy.close()
+
+    def rekeyed_stored(self, row: str, variant: int, seed: int, prompts: dict[str, Path]) -> bool:
+        """Whether every cell of a re-keyed row (its prompted cells, its separability) is stored."""
+        cells = self.prompted_cell_ids(row, variant, seed, tuple(prompts))
+        return self.store.stored([*cells, cell_id(f"separability_{row}", variant, "all", seed)])
 
     def play_agent_agnostic(self, folder: Path, logs: Path, variant: int, encoders_aa: Path) -> Path:
         """The play episodes of ``folder/play`` rendered without the robot, embedded by the hand-free f_theta
@@ -476,6 +499,15 @@ class Benchmark:
                 return {**self._base("random_play", variant, task, None), "success": float(np.mean(wins))}
 
             self._report(self.store.get_or_run(cell_id("random_play", variant, task), measure))
+
+    def prompted_cell_ids(
+        self, row: str, variant: int, seed: int, tiers: tuple[str, ...], tasks: tuple[str, ...] | None = None
+    ) -> list[str]:
+        """The ids ``prompted_cells`` measures for these tiers and tasks (default every task)."""
+        return [
+            cell_id(row, variant, task, seed, tier, i)
+            for tier in tiers for task in tasks or self.all_tasks for i in range(self.size.prompts_per_task)
+        ]  # fmt: skip
 
     def prompted_cells(
         self, row: str, policy: SavedPolicy, outcomes: dict, variant: int, seed: int, prompts: dict[str, Path],
