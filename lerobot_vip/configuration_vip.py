@@ -53,6 +53,9 @@ class ViPConfig(PreTrainedConfig):
         embedding_dropout: dropout on the video embedding during training (robustness to translated
             embeddings, which are means of k neighbours and so lie off the training points).
         log_std_min / log_std_max: bounds on the Gaussian head's log standard deviation.
+        action_components: M, the Gaussians of the action head: 1 (default) is one Gaussian; M > 1 a mixture
+            with learned weights (robomimic's GMM head), whose most probable component's mean is executed,
+            so the policy can commit to one of several actions where one Gaussian would average them.
         sample_actions: sample a ~ pi(.|s, e) at inference instead of taking the mean.
         embedding_dim: D; 0 means "read it from the dataset's observation.video_embedding feature".
         time_input: also feed the policy the time since the episode started, t / episode_horizon (its
@@ -128,6 +131,7 @@ class ViPConfig(PreTrainedConfig):
     embedding_dropout: float = 0.0
     log_std_min: float = -5.0
     log_std_max: float = 2.0
+    action_components: int = 1
     sample_actions: bool = False
     embedding_dim: int = 0
     time_input: bool = True  # measured better with the key/value design (docs/policy_ceiling.md, r5 on)
@@ -193,6 +197,10 @@ class ViPConfig(PreTrainedConfig):
         if not self.log_std_min < self.log_std_max:
             raise ValueError(
                 f"ViPConfig.log_std_min ({self.log_std_min}) must be below log_std_max ({self.log_std_max})."
+            )
+        if self.action_components < 1:
+            raise ValueError(
+                f"ViPConfig.action_components must be >= 1 (1 = one Gaussian), got {self.action_components}."
             )
         if not 0.0 <= self.embedding_dropout < 1.0:
             raise ValueError(f"ViPConfig.embedding_dropout must be in [0, 1), got {self.embedding_dropout}.")

@@ -12,7 +12,8 @@ prompt into the same key, so the policy never sees a human embedding.
                                                                                                       v
                                               MLP trunk (hidden_dim x n_hidden_layers, Mish) ──> h (B, H)
                                                                                                       v
-                                  Gaussian head: mean (B, chunk, A), log_std (B, chunk, A) in [min, max]
+          action head: M Gaussians (action_components; M = 1 by default) with weights pi (B, chunk, M),
+                       means (B, chunk, M, A) and log_std (B, chunk, M, A) in [min, max]
 """
 
 from __future__ import annotations
@@ -97,12 +98,15 @@ class ViPPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        """(B, chunk_size, A) actions: the Gaussian's mean, or a sample if ``sample_actions``."""
+        """(B, chunk_size, A) actions: the mean of the most probable Gaussian (the only one when
+        action_components = 1), or a sample of the mixture if ``sample_actions``."""
         self.eval()
-        mean, log_std = self.model(batch)
+        mean, log_std, logits = self.model(batch)  # (B, chunk, M, A) x 2, (B, chunk, M)
         if self.config.sample_actions:
+            component = torch.distributions.Categorical(logits=logits).sample()  # (B, chunk)
+            mean, log_std = pick_component(mean, component), pick_component(log_std, component)
             return mean + log_std.exp() * torch.randn_like(mean)
-        return mean
+        return pick_component(mean, logits.argmax(-1))
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
@@ -121,18 +125,18 @@ class ViPPolicy(PreTrainedPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Negative log-likelihood of the dataset's action chunk under pi(. | s, e); padded steps are masked."""
-        mean, log_std = self.model(batch)  # (B, chunk, A) each
+        mean, log_std, logits = self.model(batch)  # (B, chunk, M, A) x 2, (B, chunk, M)
         target = batch[ACTION]
         if target.ndim == 2:  # chunk_size == 1 and no time axis
             target = target[:, None]
-        nll = gaussian_nll(target, mean, log_std)  # (B, chunk, A)
-        valid = torch.ones(nll.shape[:2], dtype=nll.dtype, device=nll.device)
+        per_step = mixture_nll(target, mean, log_std, logits)  # (B, chunk): of the full action vector
+        valid = torch.ones(per_step.shape, dtype=per_step.dtype, device=per_step.device)
         if "action_is_pad" in batch:
-            valid = (~batch["action_is_pad"]).to(nll.dtype).reshape(nll.shape[:2])
-        per_step = nll.sum(-1)  # (B, chunk): log-likelihood of the full action vector
+            valid = (~batch["action_is_pad"]).to(per_step.dtype).reshape(per_step.shape)
         loss = (per_step * valid).sum() / valid.sum().clamp(min=1)
         with torch.no_grad():
-            mse = (((target - mean) ** 2).mean(-1) * valid).sum() / valid.sum().clamp(min=1)
+            chosen = pick_component(mean, logits.argmax(-1))  # what inference executes
+            mse = (((target - chosen) ** 2).mean(-1) * valid).sum() / valid.sum().clamp(min=1)
         return loss, {"nll": loss.item(), "action_mse": mse.item(), "mean_std": log_std.exp().mean().item()}
 
 
@@ -194,7 +198,8 @@ class ViPValueEncoder(nn.Module):
 
 
 class ViPModel(nn.Module):
-    """The network behind :class:`ViPPolicy`: inputs dict -> Gaussian (mean, log_std), each (B, chunk, A)."""
+    """The network behind :class:`ViPPolicy`: inputs dict -> a mixture of M = action_components Gaussians,
+    (mean, log_std, logits): (B, chunk, M, A), (B, chunk, M, A), (B, chunk, M) (logits all 0 when M = 1)."""
 
     def __init__(self, config: ViPConfig):
         super().__init__()
@@ -223,8 +228,15 @@ class ViPModel(nn.Module):
             in_dim = config.hidden_dim
         self.trunk = nn.Sequential(*layers)
         self.embedding_dropout = nn.Dropout(config.embedding_dropout)
-        self.mean_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
-        self.log_std_head = nn.Linear(in_dim, config.chunk_size * self.action_dim)
+        self.components = config.action_components
+        out_dim = config.chunk_size * self.components * self.action_dim
+        self.mean_head = nn.Linear(in_dim, out_dim)
+        self.log_std_head = nn.Linear(in_dim, out_dim)
+        # the mixture weights pi (robomimic's GMM head); absent for one Gaussian, so such checkpoints keep
+        # their weights' names and shapes
+        self.logit_head = (
+            nn.Linear(in_dim, config.chunk_size * self.components) if self.components > 1 else None
+        )
         # Start at sigma = 1 (log_std = 0) in normalised action space: the squashed range below maps
         # x -> lo + (hi - lo) * (tanh(x) + 1) / 2, so x0 = atanh(-2 lo / (hi - lo) - 1).
         nn.init.zeros_(self.log_std_head.weight)
@@ -232,7 +244,7 @@ class ViPModel(nn.Module):
         x0 = math.atanh(min(max(-2 * lo / (hi - lo) - 1, -0.999), 0.999))
         nn.init.constant_(self.log_std_head.bias, x0)
 
-    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         conditioning = self._value_code(batch) if self.key_value else self._embedding(batch)
         parts = [self._last_step(batch[key]) for key in self.state_keys]
         if self.config.time_input:
@@ -244,13 +256,18 @@ class ViPModel(nn.Module):
             parts.append(self.image_encoders[key.replace(".", "_")](images))
         parts.append(self.embedding_dropout(conditioning))
         h = self.trunk(torch.cat(parts, dim=-1))
-        b = h.shape[0]
-        mean = self.mean_head(h).view(b, self.config.chunk_size, self.action_dim)
-        log_std = self.log_std_head(h).view(b, self.config.chunk_size, self.action_dim)
+        b, chunk, m = h.shape[0], self.config.chunk_size, self.components
+        mean = self.mean_head(h).view(b, chunk, m, self.action_dim)
+        log_std = self.log_std_head(h).view(b, chunk, m, self.action_dim)
         # Soft clamp keeps gradients alive at the bounds (as in SAC/TD-MPC implementations).
         lo, hi = self.config.log_std_min, self.config.log_std_max
         log_std = lo + 0.5 * (hi - lo) * (torch.tanh(log_std) + 1)
-        return mean, log_std
+        logits = (
+            self.logit_head(h).view(b, chunk, m)
+            if self.logit_head is not None
+            else mean.new_zeros(b, chunk, 1)
+        )
+        return mean, log_std, logits
 
     def _value_code(self, batch: dict[str, Tensor]) -> Tensor:
         """g_psi(v^r) (B, value_dim) of the key/value design."""
@@ -322,3 +339,16 @@ def random_shift(images: Tensor, pad: int) -> Tensor:
 def gaussian_nll(target: Tensor, mean: Tensor, log_std: Tensor) -> Tensor:
     """Elementwise -log N(target | mean, exp(log_std)^2)."""
     return 0.5 * ((target - mean) / log_std.exp()) ** 2 + log_std + 0.5 * math.log(2 * math.pi)
+
+
+def mixture_nll(target: Tensor, mean: Tensor, log_std: Tensor, logits: Tensor) -> Tensor:
+    """-log sum_m pi_m N(target | mean_m, diag exp(log_std_m)^2) per step: target (B, chunk, A), mean and
+    log_std (B, chunk, M, A), logits (B, chunk, M) -> (B, chunk). M = 1 is the Gaussian's summed NLL."""
+    log_likelihood = -gaussian_nll(target[:, :, None], mean, log_std).sum(-1)  # (B, chunk, M)
+    return -torch.logsumexp(logits.log_softmax(-1) + log_likelihood, dim=-1)
+
+
+def pick_component(x: Tensor, component: Tensor) -> Tensor:
+    """x (B, chunk, M, A) at the mixture component (B, chunk) of each step -> (B, chunk, A)."""
+    index = component[..., None, None].expand(*component.shape, 1, x.shape[-1])
+    return x.gather(2, index).squeeze(2)

@@ -7,7 +7,7 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
-from lerobot_vip.modeling_vip import ViPPolicy, gaussian_nll
+from lerobot_vip.modeling_vip import ViPPolicy, gaussian_nll, mixture_nll
 
 D, S, A, H = 8, 4, 3, 24
 
@@ -85,12 +85,54 @@ def test_forward_does_not_mutate_the_batch():
 def test_loss_is_gaussian_nll_and_masks_padding():
     policy = ViPPolicy(make_config(use_images=False, chunk_size=2, n_action_steps=2))
     batch = make_batch(chunk_size=2, use_images=False)
-    mean, log_std = policy.model(batch)
-    nll = gaussian_nll(batch["action"], mean, log_std).sum(-1)  # (B, chunk)
+    mean, log_std, logits = policy.model(batch)
+    assert mean.shape == (5, 2, 1, A) and logits.shape == (5, 2, 1)
+    nll = gaussian_nll(batch["action"], mean[:, :, 0], log_std[:, :, 0]).sum(-1)  # (B, chunk)
     valid = ~batch["action_is_pad"]
     expected = nll[valid].mean()
     loss, _ = policy.forward(batch)
     torch.testing.assert_close(loss, expected)
+
+
+def test_a_mixture_head_commits_to_one_of_two_actions_where_one_gaussian_averages_them():
+    """The same observation paired with two opposite actions (a fork in play): one Gaussian learns their mean,
+    which is neither; M = 2 components learn both and execute one of them."""
+    torch.manual_seed(0)
+    obs = {
+        k: v[:1].expand(64, *v.shape[1:])
+        for k, v in make_batch(b=1, use_images=False).items()
+        if k != "action"
+    }
+    fork = torch.tensor([1.0, -0.5, 0.25])
+    actions = torch.where(torch.arange(64)[:, None] % 2 == 0, fork, -fork)  # (64, A): +fork, -fork, ...
+    executed = {}
+    for components in (1, 2):
+        policy = ViPPolicy(make_config(use_images=False, action_components=components))
+        optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
+        for _ in range(400):
+            loss, _ = policy.forward({**obs, "action": actions})
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        executed[components] = policy.predict_action_chunk({k: v[:1] for k, v in obs.items()})[0, 0]
+    assert executed[1].abs().max() < 0.2, executed[1]  # the average of +fork and -fork
+    distance = torch.stack([(executed[2] - fork).abs().max(), (executed[2] + fork).abs().max()]).min()
+    assert distance < 0.1, executed[2]
+
+
+def test_the_mixture_nll_is_the_log_of_the_weighted_sum_of_densities():
+    g = torch.Generator().manual_seed(3)
+    target, mean = torch.randn(2, 1, A, generator=g), torch.randn(2, 1, 3, A, generator=g)
+    log_std, logits = 0.3 * torch.randn(2, 1, 3, A, generator=g), torch.randn(2, 1, 3, generator=g)
+    weights = logits.softmax(-1)
+    density = torch.distributions.Normal(mean, log_std.exp()).log_prob(target[:, :, None]).sum(-1).exp()
+    expected = -(weights * density).sum(-1).log()  # (B, chunk)
+    torch.testing.assert_close(mixture_nll(target, mean, log_std, logits), expected)
+
+
+def test_action_components_below_one_is_refused():
+    with pytest.raises(ValueError, match="action_components"):
+        make_config(action_components=0)
 
 
 def test_select_action_uses_the_chunk_queue():
@@ -113,13 +155,18 @@ def test_embedding_changes_the_action():
     assert not torch.allclose(a1, policy.predict_action_chunk(obs2))
 
 
-@pytest.mark.parametrize(("use_images", "chunk_size"), [(True, 1), (False, 3)])
-def test_save_load_round_trip_is_exact(tmp_path, use_images, chunk_size):
+@pytest.mark.parametrize(
+    ("use_images", "chunk_size", "components"), [(True, 1, 1), (False, 3, 1), (False, 2, 3)]
+)
+def test_save_load_round_trip_is_exact(tmp_path, use_images, chunk_size, components):
     torch.manual_seed(1)
-    policy = ViPPolicy(make_config(use_images, chunk_size, n_action_steps=chunk_size))
+    policy = ViPPolicy(
+        make_config(use_images, chunk_size, n_action_steps=chunk_size, action_components=components)
+    )
     policy.save_pretrained(tmp_path / "ckpt")
     loaded = ViPPolicy.from_pretrained(tmp_path / "ckpt")
     assert loaded.config.chunk_size == chunk_size and loaded.config.embedding_dim == D
+    assert loaded.config.action_components == components
     for (name, p1), (_, p2) in zip(policy.state_dict().items(), loaded.state_dict().items(), strict=True):
         assert torch.equal(p1, p2), name
     obs = {k: v for k, v in make_batch(b=2, use_images=use_images).items() if k != "action"}

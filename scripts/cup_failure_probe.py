@@ -1,0 +1,136 @@
+"""How ViP (Oracle, k) fails push_cup_forward: near misses or no contact? (issue 9, research probe)
+
+Runs a ViP checkpoint through the policy ceiling's own rollout (``eval.rollouts.SavedPolicy``), handed the
+aggregate of k library episodes that push the cup (``oracle_k``; one draw per episode), and records per
+episode what the success test reads: the mug's largest forward displacement ``max dy`` and sideways
+``max |dx|`` (success: dy > 3 cm and |dx| < 5 cm, ``lerobot_vip/envs/tabletop/tasks.py``), and how close
+the hand came to the mug (``min |ee - mug|`` in the table plane, and the hand's height there).
+
+    PYTHONPATH=. python -m scripts.cup_failure_probe --checkpoint <pretrained_model> --dataset <play> \
+        --episodes 50 --json outputs/cup_probe.json
+
+Prints the split of the failures (no contact / pushed too little / pushed sideways) and the same numbers
+for the successes.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from eval.policy_ceiling import EVAL_SEED, condition_rows, library_outcomes
+from eval.provenance import provenance, write_result
+from eval.rollouts import SavedPolicy
+from lerobot_vip.embedding_library import KnnK
+from lerobot_vip.envs.tabletop import tabletop_env
+
+TASK = "push_cup_forward"
+RECORDS: list[dict] = []
+
+
+def _record_steps() -> None:
+    """Wrap TableTopEnv.step so every finished episode leaves its mug and hand numbers in RECORDS."""
+    original = tabletop_env.TableTopEnv.step
+
+    def step(self, action):
+        if self._step_count == 0:
+            self._probe_ee = [self.ee_pos()]
+        out = original(self, action)
+        self._probe_ee.append(self.ee_pos())
+        if out[3] or out[2]:  # truncated or terminated: the episode is over
+            states = np.asarray(self._states)  # (T + 1, 9)
+            ee = np.asarray(self._probe_ee)  # (T + 1, 3)
+            d = states[:, :2] - states[0, :2]
+            plane = np.linalg.norm(ee[:, :2] - states[:, :2], axis=1)
+            closest = int(plane.argmin())
+            RECORDS.append(
+                {
+                    "max_dy": float(d[:, 1].max()),
+                    "max_abs_dx": float(np.abs(d[:, 0]).max()),
+                    "min_plane_distance": float(plane[closest]),
+                    "ee_height_at_closest": float(ee[closest, 2]),
+                    "step_of_closest": closest,
+                    "mug_start_xy": states[0, :2].tolist(),
+                    "ee_start": ee[0].tolist(),
+                    "ee_path": ee[::5].round(4).tolist(),
+                    "dx_at_max_dy": float(d[d[:, 1].argmax(), 0]),
+                    "success": bool(out[4]["task_success"][TASK]),
+                }
+            )
+        return out
+
+    tabletop_env.TableTopEnv.step = step
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoint", type=Path, required=True)
+    parser.add_argument("--dataset", type=Path, required=True)
+    parser.add_argument("--episodes", type=int, default=50)
+    parser.add_argument("--variant", type=int, default=1)
+    parser.add_argument("--k", type=int, default=None)
+    parser.add_argument("--condition", default="oracle_k")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+
+    _record_steps()
+    saved = SavedPolicy(args.checkpoint)
+    retrieval = saved.retrieval
+    positives = library_outcomes(args.dataset, retrieval.library.episode_index)[TASK]
+    k = args.k or KnnK.parse(saved.config.knn_k).resolve(len(retrieval.library))
+    rng = np.random.default_rng(0)
+    draws = condition_rows(args.condition, TASK, positives, k, args.episodes, rng)
+    for i, rows in enumerate(draws):
+        conditioning = retrieval.conditioning_for_rows(torch.as_tensor(rows))
+        saved.rollout(TASK, args.variant, 1, EVAL_SEED + i, conditioning)
+    saved.close()
+
+    records = RECORDS[: args.episodes]
+    fail = [r for r in records if not r["success"]]
+    contact = 0.045  # mug radius + finger half-width, roughly: closer than this the hand touches the mug
+    groups = {
+        "success": [r for r in records if r["success"]],
+        "fail: no contact": [r for r in fail if r["min_plane_distance"] > contact and r["max_dy"] < 0.005],
+        "fail: pushed < 3 cm forward": [
+            r
+            for r in fail
+            if r["max_dy"] <= 0.03 and not (r["min_plane_distance"] > contact and r["max_dy"] < 0.005)
+        ],
+        "fail: pushed sideways (|dx| >= 5 cm)": [r for r in fail if r["max_dy"] > 0.03],
+    }
+    print(
+        f"{args.condition}, k = {k}, {len(records)} episodes, seeds {EVAL_SEED}..{EVAL_SEED + len(records) - 1}"
+    )
+    for name, rows in groups.items():
+        if not rows:
+            print(f"  {name:<38} 0")
+            continue
+        mean = {key: np.mean([r[key] for r in rows], axis=0) for key in rows[0] if key != "success"}
+        offset = np.array([r["mug_start_xy"] for r in rows]) - np.mean(
+            [r["mug_start_xy"] for r in records], 0
+        )
+        print(
+            f"  {name:<38} {len(rows):3d}  max dy {100 * mean['max_dy']:5.1f} cm  max |dx| "
+            f"{100 * mean['max_abs_dx']:4.1f} cm  closest {100 * mean['min_plane_distance']:4.1f} cm at z "
+            f"{100 * mean['ee_height_at_closest']:4.1f} cm, step {mean['step_of_closest']:4.1f}; mug start offset "
+            f"(mean, |.|) ({100 * offset[:, 0].mean():+4.1f}, {100 * offset[:, 1].mean():+4.1f}) "
+            f"{100 * np.linalg.norm(offset, axis=1).mean():3.1f} cm"
+        )
+    if args.json:
+        summary = {name: len(rows) for name, rows in groups.items()}
+        payload = {
+            "k": k,
+            "condition": args.condition,
+            "checkpoint": str(args.checkpoint),
+            "summary": summary,
+        }
+        write_result(
+            args.json, {**payload, "episodes": records, **provenance("scripts.cup_failure_probe")}
+        )
+
+
+if __name__ == "__main__":
+    main()
