@@ -10,7 +10,7 @@ Symbols of the paper and their fields:
 | d (similarity)                | ``similarity`` ("cosine")                                   |
 | k (nearest neighbours)        | ``knn_k`` ("3%" of the library, or a count "10")           |
 | x^h (human prompt video)      | ``prompt_video`` or ``prompt_set`` (task name -> video)     |
-| pi_phi(a | s, e)              | :class:`ViPPolicy` (Gaussian head, -log-likelihood loss)    |
+| pi_phi(a | s, e)              | :class:`ViPPolicy` (Gaussian / mixture head, -log-lik. loss)|
 """
 
 from __future__ import annotations
