@@ -358,6 +358,36 @@ def test_a_retrained_artifact_with_other_weights_is_kept_beside_the_first(tmp_pa
     assert "trained again" not in build_report(_results([]), tmp_path)
 
 
+def test_generated_data_is_digested_so_a_retraining_says_whether_its_data_changed(tmp_path, capsys):
+    store = CellStore(tmp_path / "record", "smoke", SIZES["smoke"].as_dict())
+    play = tmp_path / "play"
+    (play / "data" / "chunk-000").mkdir(parents=True)
+    (play / "meta").mkdir()
+    (play / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"frames")
+    (play / "meta" / "info.json").write_text("{}")
+    first = store.note_data("s0_v1/play", play)
+    (play / "meta" / "info.json").write_text('{"written": "later"}')  # metadata is not the data
+    assert store.note_data("s0_v1/play", play) == first and len(first) == 1
+    weights = tmp_path / "ckpt"
+    weights.mkdir()
+    (weights / "model.safetensors").write_bytes(b"first training")
+    store.note_weights("s0_v1/train_vip", weights)
+    (weights / "model.safetensors").write_bytes(b"trained again elsewhere")
+    store.note_weights("s0_v1/train_vip", weights)
+    results = {**_results([]), "artifacts": json.loads((tmp_path / "record" / "artifacts.json").read_text()),
+               "data_digests": {"s0_v1/play": first}}  # fmt: skip
+    assert "the training changed, not its data" in build_report(results, tmp_path)
+
+    (play / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"other frames")
+    both = store.note_data("s0_v1/play", play)
+    assert len(both) == 2 and "generated again with other bytes" in capsys.readouterr().out
+    assert json.loads((tmp_path / "record" / "data_digests.json").read_text()) == {"s0_v1/play": both}
+    text = build_report({**results, "data_digests": {"s0_v1/play": both}}, tmp_path)
+    assert "generated again with other bytes from the same seeds: s0_v1/play" in text
+    with pytest.raises(FileNotFoundError, match="no data/ or videos/"):
+        store.note_data("s0_v1/empty", tmp_path / "ckpt")
+
+
 def test_each_cell_names_the_training_it_was_measured_with_and_the_report_counts_them(tmp_path):
     store = CellStore(tmp_path / "record", "smoke", SIZES["smoke"].as_dict())
     weights = tmp_path / "ckpt"

@@ -130,6 +130,7 @@ def run_benchmark(
         "cells": cells,
         "stage_seconds": recorded_stage_times(out, record),  # what each artifact cost, for the time table
         "artifacts": read_json(record / "artifacts.json", {}),  # weight digests of every training
+        "data_digests": read_json(record / "data_digests.json", {}),  # byte digests of the generated data
     }
     # every invocation of this record (a resumed run is several), so the report can say what the whole run cost
     this.update(minutes=results["minutes"], finished=time.strftime("%Y-%m-%d %H:%M:%S"))

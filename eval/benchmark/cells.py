@@ -173,6 +173,23 @@ class CellStore:
             atomic_write_json(path, known)
         return digests
 
+    def note_data(self, dataset: str, folder: Path) -> list[str]:
+        """Record the digest of a generated dataset's bytes (``data_digest``) under ``dataset`` in
+        ``<out>/data_digests.json``; the digests recorded so far. The data of every training is generated from
+        seeds, so a machine that renders or simulates it with other bytes says so here: when a training's weights
+        change on another machine (``note_weights``), this tells whether its data changed or the training alone."""
+        path = self.out / "data_digests.json"
+        known = json.loads(path.read_text()) if path.exists() else {}
+        digest = data_digest(folder)
+        digests = known.setdefault(dataset, [])
+        if digest not in digests:
+            if digests:
+                print(f"WARNING: {dataset} was generated again with other bytes than in an earlier invocation "
+                      f"({digests[0][:12]} -> {digest[:12]}); same seeds, another machine")  # fmt: skip
+            digests.append(digest)
+            atomic_write_json(path, known)
+        return digests
+
     def all_cells(self) -> list[dict]:
         cells = [json.loads(p.read_text()) for p in sorted(self.root.rglob("*.json"))]
         stale = [c["cell"] for c in cells if c.get("benchmark_version") != BENCHMARK_VERSION]
@@ -190,6 +207,20 @@ def atomic_write_json(path: Path, payload) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(payload, indent=1))
     os.replace(tmp, path)
+
+
+def data_digest(folder: Path) -> str:
+    """sha256 over a dataset's frames: every file under ``folder``'s ``data/`` and ``videos/``, by relative name
+    (not ``meta/``, whose statistics and timestamps follow from them)."""
+    folder = Path(folder)
+    files = sorted(f for sub in ("data", "videos") for f in (folder / sub).rglob("*") if f.is_file())
+    if not files:
+        raise FileNotFoundError(f"'{folder}' has no data/ or videos/ files to digest: is it a built dataset?")
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(folder)).encode())
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
 
 
 def weights_digest(folder: Path) -> str:

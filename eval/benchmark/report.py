@@ -407,6 +407,14 @@ def _retrained(results: dict) -> list[str]:
         ]
         per_training = ", ".join(f"{d[:12]}: {n}" for d, n in zip(artifacts[artifact], counts, strict=True))
         lines.append(f"- {artifact}: {per_training} cells")
+    data = results.get("data_digests") or {}
+    regenerated = sorted(d for d, digests in data.items() if len(digests) > 1)
+    if regenerated:
+        lines.append(f"- generated again with other bytes from the same seeds: {', '.join(regenerated)}")
+    elif data:
+        lines.append(f"- the generated data (data_digests.json, {len(data)} datasets) has one set of bytes in every "
+                     "invocation that recorded it, so where those invocations trained again, the training changed, "
+                     "not its data")  # fmt: skip
     return lines
 
 

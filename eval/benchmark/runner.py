@@ -165,6 +165,9 @@ class Benchmark:
                                      agent_agnostic=row in AGENT_AGNOSTIC_ROWS, workspace_clips=True)
             for row in WORKSPACE_CLIPS_ROWS if self.wants(row)
         }  # fmt: skip
+        for data in (human, human_aa, *human_wc.values()):
+            if data:
+                self.store.note_data(data.name, data)
         for seed in (s for s in size.seeds if pending[s]):
             encoders = stages.encoders(self.out, human, seed, size.encoder_epochs, size.encoder_args)
             self.store.note_weights(f"s{seed}/{encoders.name}", encoders)
@@ -221,6 +224,7 @@ class Benchmark:
                 folder / "play", logs / "play.log", variant, size.play_episodes, size.image_size,
                 encoder=encoders / "vip",
             )  # fmt: skip
+            self.store.note_data(f"{logs.name}/play", play)
         if any(self.wants(r) for r in ON_VIP_CHECKPOINT):
             dvd = ["--policy.dvd_path=" + str(encoders)] if any(map(self.wants, NEEDS_DVD_FEATURES)) else []
             checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
