@@ -213,20 +213,21 @@ def data_digest(folder: Path) -> str:
     """sha256 over a dataset's frames: every file under ``folder``'s ``data/`` and ``videos/``, by relative name
     (not ``meta/``, whose statistics and timestamps follow from them)."""
     folder = Path(folder)
-    files = sorted(f for sub in ("data", "videos") for f in (folder / sub).rglob("*") if f.is_file())
+    files = [f for sub in ("data", "videos") for f in (folder / sub).rglob("*") if f.is_file()]
     if not files:
         raise FileNotFoundError(f"'{folder}' has no data/ or videos/ files to digest: is it a built dataset?")
-    h = hashlib.sha256()
-    for f in files:
-        h.update(str(f.relative_to(folder)).encode())
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    return h.hexdigest()
+    return _files_digest(folder, files)
 
 
 def weights_digest(folder: Path) -> str:
     """sha256 over the weight files (*.safetensors) under ``folder``, by relative name."""
+    return _files_digest(Path(folder), list(Path(folder).rglob("*.safetensors")))
+
+
+def _files_digest(folder: Path, files: list[Path]) -> str:
+    """sha256 over ``files`` (under ``folder``) in the order of their relative names: each name, then its bytes' sha256."""
     h = hashlib.sha256()
-    for f in sorted(Path(folder).rglob("*.safetensors")):
+    for f in sorted(files, key=lambda f: str(f.relative_to(folder))):
         h.update(str(f.relative_to(folder)).encode())
         h.update(hashlib.sha256(f.read_bytes()).digest())
     return h.hexdigest()
