@@ -127,9 +127,7 @@ def main() -> None:
             "checkpoint": str(args.checkpoint),
             "summary": summary,
         }
-        write_result(
-            args.json, {**payload, "episodes": records, **provenance("scripts.cup_failure_probe")}
-        )
+        write_result(args.json, {**payload, "episodes": records, **provenance("scripts.cup_failure_probe")})
 
 
 if __name__ == "__main__":

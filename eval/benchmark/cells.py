@@ -160,32 +160,30 @@ class CellStore:
         checkpoints again: its cells are comparable only if that gives the same weights, so a different digest is
         kept beside the first, printed, and named in the report; each cell measured from here on names the
         digests it was measured with (``provenance``), so the report counts the cells of each training."""
-        path = self.out / "artifacts.json"
-        known = json.loads(path.read_text()) if path.exists() else {}
         digest = weights_digest(folder)
         self.digests[artifact] = digest
-        digests = known.setdefault(artifact, [])
-        if digest not in digests:
-            if digests:
-                print(f"WARNING: {artifact} was trained again with other weights than in an earlier invocation "
-                      f"({digests[0][:12]} -> {digest[:12]}): its unit's cells now come from both trainings")  # fmt: skip
-            digests.append(digest)
-            atomic_write_json(path, known)
-        return digests
+        return self._record_digest("artifacts.json", artifact, digest,
+                                   "was trained again with other weights than in an earlier invocation",
+                                   "its unit's cells now come from both trainings")  # fmt: skip
 
     def note_data(self, dataset: str, folder: Path) -> list[str]:
         """Record the digest of a generated dataset's bytes (``data_digest``) under ``dataset`` in
         ``<out>/data_digests.json``; the digests recorded so far. The data of every training is generated from
         seeds, so a machine that renders or simulates it with other bytes says so here: when a training's weights
         change on another machine (``note_weights``), this tells whether its data changed or the training alone."""
-        path = self.out / "data_digests.json"
+        return self._record_digest("data_digests.json", dataset, data_digest(folder),
+                                   "was generated again with other bytes than in an earlier invocation",
+                                   "same seeds, another machine")  # fmt: skip
+
+    def _record_digest(self, filename: str, name: str, digest: str, what: str, meaning: str) -> list[str]:
+        """Append ``digest`` to ``name``'s list in ``<out>/<filename>`` if it is new (printing a warning when
+        ``name`` had another); the list so far."""
+        path = self.out / filename
         known = json.loads(path.read_text()) if path.exists() else {}
-        digest = data_digest(folder)
-        digests = known.setdefault(dataset, [])
+        digests = known.setdefault(name, [])
         if digest not in digests:
             if digests:
-                print(f"WARNING: {dataset} was generated again with other bytes than in an earlier invocation "
-                      f"({digests[0][:12]} -> {digest[:12]}); same seeds, another machine")  # fmt: skip
+                print(f"WARNING: {name} {what} ({digests[0][:12]} -> {digest[:12]}): {meaning}")
             digests.append(digest)
             atomic_write_json(path, known)
         return digests
