@@ -79,6 +79,9 @@ def main() -> None:
     _record_steps()
     saved = SavedPolicy(args.checkpoint)
     retrieval = saved.retrieval
+    if retrieval is None:
+        raise SystemExit(f"'{args.checkpoint}' is a {saved.config.type} policy: the probe hands ViP checkpoints "
+                         "library rows; pass a ViP checkpoint's pretrained_model folder.")  # fmt: skip
     positives = library_outcomes(args.dataset, retrieval.library.episode_index)[TASK]
     k = args.k or KnnK.parse(saved.config.knn_k).resolve(len(retrieval.library))
     rng = np.random.default_rng(0)
@@ -90,15 +93,14 @@ def main() -> None:
 
     records = RECORDS[: args.episodes]
     fail = [r for r in records if not r["success"]]
-    contact = 0.045  # mug radius + finger half-width, roughly: closer than this the hand touches the mug
+
+    def no_contact(r: dict) -> bool:  # farther than mug radius + finger half-width (~4.5 cm), mug unmoved
+        return r["min_plane_distance"] > 0.045 and r["max_dy"] < 0.005
+
     groups = {
         "success": [r for r in records if r["success"]],
-        "fail: no contact": [r for r in fail if r["min_plane_distance"] > contact and r["max_dy"] < 0.005],
-        "fail: pushed < 3 cm forward": [
-            r
-            for r in fail
-            if r["max_dy"] <= 0.03 and not (r["min_plane_distance"] > contact and r["max_dy"] < 0.005)
-        ],
+        "fail: no contact": [r for r in fail if no_contact(r)],
+        "fail: pushed < 3 cm forward": [r for r in fail if r["max_dy"] <= 0.03 and not no_contact(r)],
         "fail: pushed sideways (|dx| >= 5 cm)": [r for r in fail if r["max_dy"] > 0.03],
     }
     print(
