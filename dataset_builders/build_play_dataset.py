@@ -1,10 +1,11 @@
 """Robot play data for ViP: TableTop episodes as a LeRobotDataset (paper IV-A, DVD's random data).
 
     python -m dataset_builders.build_play_dataset --out data/play_v1 --variant 1 --episodes 800 \
-        --workers 2 [--encoder artifacts/encoder] [--behaviour random | expert:close_drawer]
+        --workers 2 [--encoder artifacts/encoder] [--behaviour random | object | expert:close_drawer]
 
 Each episode i runs with seed ``--seed + i`` (env reset and behaviour): random keypoint play by
-default (no task, no label), or a scripted expert. Generation runs on ``--workers`` processes and
+default (no task, no label), object-centric play (``--behaviour object``: keypoints near the objects,
+still no task; a named play variant, ``ObjectCentricPlay``), or a scripted expert. Generation runs on ``--workers`` processes and
 writes each finished episode to ``<out>.staging/`` atomically; a killed build rerun with the same
 command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
 the staging folder at the end, by ``--workers`` writer processes on contiguous shards merged with
@@ -60,13 +61,18 @@ def _init_worker(variant: int, image_size: int, behaviour: str, agent_agnostic: 
 
 
 def make_behaviour(spec: str):
-    from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay, scripted_expert
+    from lerobot_vip.envs.tabletop.behaviours import ObjectCentricPlay, RandomKeypointPlay, scripted_expert
 
     if spec == "random":
         return RandomKeypointPlay()
+    if spec == "object":
+        return ObjectCentricPlay()
     if spec.startswith("expert:"):
         return scripted_expert(spec.split(":", 1)[1])
-    raise ValueError(f"--behaviour={spec!r}: use 'random' or 'expert:<task>' (e.g. expert:close_drawer).")
+    raise ValueError(
+        f"--behaviour={spec!r}: use 'random' (DVD's play), 'object' (object-centric play) or 'expert:<task>' "
+        "(e.g. expert:close_drawer)."
+    )
 
 
 def _generate(job: tuple[int, int, str]) -> int:
@@ -174,7 +180,7 @@ def _write_dataset(job: tuple) -> list[dict]:
     dataset = LeRobotDataset.create(
         repo_id, fps=fps, features=features, root=root, robot_type="vx300s", use_videos=videos
     )
-    task = "random play" if behaviour == "random" else "scripted demonstration"
+    task = {"random": "random play", "object": "object-centric play"}.get(behaviour, "scripted demonstration")
     outcomes = []
     desc = "writing dataset" if position is None else f"writing shard {position}"
     for offset, file in enumerate(tqdm(files, desc=desc, unit="ep", position=position or 0)):
@@ -288,7 +294,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=800)
     parser.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     parser.add_argument("--image-size", type=int, default=96)
-    parser.add_argument("--behaviour", default="random", help="'random' (play) or 'expert:<task>'")
+    parser.add_argument(
+        "--behaviour",
+        default="random",
+        help="'random' (play), 'object' (object-centric play) or 'expert:<task>'",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--encoder", default=None, help="add observation.video_embedding with this encoder")
     parser.add_argument("--videos", action="store_true", help="store the camera as MP4 (default: PNG frames)")

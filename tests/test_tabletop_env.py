@@ -20,7 +20,9 @@ import lerobot_vip.envs  # noqa: F401  (registers vip_tabletop)
 from lerobot_vip.envs import configuration_tabletop
 from lerobot_vip.envs.tabletop import GYM_ID, scene, tabletop_env
 from lerobot_vip.envs.tabletop.behaviours import (
+    ObjectCentricPlay,
     RandomKeypointPlay,
+    contact_sites,
     random_play_actions,
     rollout,
     scripted_expert,
@@ -319,6 +321,28 @@ def test_random_play_goes_through_its_keypoints(seed):
         if t % 20 == 19:
             reached.append(env.target_pos)
     np.testing.assert_allclose(np.stack(reached), play.keypoints, atol=1e-6)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_object_centric_play_aims_every_keypoint_near_an_object(variant):
+    env = TableTopEnv(variant=variant, obs_type="state", render_mode=None)
+    env.reset(seed=3)
+    sites = np.stack([xy for xy, _ in contact_sites(env)])  # (3, 2): drawer front, mug, faucet lever tip
+    assert np.linalg.norm(sites[1] - env.environment_state()[:2]) < 1e-9  # the mug's site is the mug
+    play = ObjectCentricPlay(radius=0.05)
+    chosen = set()
+    for s in range(20):
+        play.reset(env, np.random.default_rng(s))
+        gap = np.abs(play.keypoints[:, None, :2] - sites[None]).max(axis=-1)  # (3 keypoints, 3 sites), L-inf
+        assert np.all(gap.min(axis=1) <= 0.05 + 1e-9)
+        chosen |= set(gap.argmin(axis=1).tolist())
+        assert np.all((play.keypoints[:, 2] >= play.low[2]) & (play.keypoints[:, 2] <= play.high[2]))
+    assert chosen == {0, 1, 2}  # every object is sought, none preferred by a task
+    play = ObjectCentricPlay(p_object=0.0)  # p = 0 is DVD's uniform play, draw for draw
+    play.reset(env, np.random.default_rng(7))
+    uniform = RandomKeypointPlay()
+    uniform.reset(env, np.random.default_rng(7))
+    np.testing.assert_array_equal(play.keypoints, uniform.keypoints)
 
 
 def test_open_loop_random_play_actions(seed):

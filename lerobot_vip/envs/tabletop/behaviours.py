@@ -115,6 +115,52 @@ class RandomKeypointPlay:
         return np.clip(np.append(xyz, self.gripper[seg]), -1.0, 1.0)
 
 
+# Where the hand touches each object, for object-centric play: the scripted experts' push heights (m).
+CONTACT_HEIGHT = {"drawer": 0.045, "mug": 0.035, "faucet": 0.085}
+
+
+def contact_sites(env: TableTopEnv) -> list[tuple[np.ndarray, float]]:
+    """[(xy (2,), contact height)] of the drawer front, the mug and the faucet lever tip (7 cm from its
+    pivot), read from the simulator: where an object is, never what to do with it."""
+    s = env.environment_state()
+    pivot = env.data.body(scene.FAUCET_HANDLE_BODY).xpos
+    theta = float(s[8])
+    lever_tip = pivot[:2] + 0.07 * np.array([-np.sin(theta), -np.cos(theta)])
+    return [
+        (env.data.geom("drawer_front").xpos[:2].copy(), CONTACT_HEIGHT["drawer"]),
+        (s[:2].copy(), CONTACT_HEIGHT["mug"]),
+        (lever_tip, CONTACT_HEIGHT["faucet"]),
+    ]
+
+
+@dataclass
+class ObjectCentricPlay(RandomKeypointPlay):
+    """Random keypoint play that seeks objects (a named play variant, not the paper's): each keypoint is, with
+    probability ``p_object``, moved in the table plane to within +-``radius`` of one of the objects'
+    contact sites (``contact_sites``), the object drawn at random; its height stays uniform in the box.
+
+    Still task-agnostic: it knows where the objects are, not which one to move or how. Measured (variant 1,
+    300 episodes, ``scripts/play_rate_probe.py``): p = 1, r = 5 cm raises the share of episodes that close
+    the drawer 8.7% -> 27%, push the cup forward 5.7% -> 10.3%, turn the faucet right 7.7% -> 18%.
+
+    Args (besides ``RandomKeypointPlay``'s):
+        p_object: probability that a keypoint is drawn near an object.
+        radius: half side (m) of the square around the contact site a keypoint is drawn in.
+    """
+
+    p_object: float = 1.0
+    radius: float = 0.05
+
+    def reset(self, env: TableTopEnv, rng: np.random.Generator) -> None:
+        super().reset(env, rng)
+        sites = contact_sites(env)
+        for i in range(self.n_keypoints):
+            if rng.random() < self.p_object:
+                centre, _ = sites[rng.integers(len(sites))]
+                xy = centre + rng.uniform(-self.radius, self.radius, 2)
+                self.keypoints[i, :2] = np.clip(xy, self.low[:2], self.high[:2])
+
+
 # ---------------------------------------------------------------- scripted experts
 
 
