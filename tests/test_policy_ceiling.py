@@ -220,3 +220,32 @@ def test_a_scene_condition_with_too_few_positives_names_task_library_and_counts(
     checkpoint, play = tabletop_checkpoint
     with pytest.raises(ConditionError, match="'oracle_scene_9' for task 'close_drawer' needs 9 positive"):
         evaluate_checkpoint(checkpoint, play, 1, ("close_drawer",), ["oracle_scene_9"], episodes=1, draws=1)
+
+
+def test_prompted_success_runs_the_benchmarks_prompted_cell_on_any_checkpoint(tabletop_checkpoint, tmp_path):
+    import json
+
+    from conftest import synthetic_episode_frames
+
+    from scripts.prompted_success import main as prompted_success
+
+    checkpoint, play = tabletop_checkpoint
+    prompts = tmp_path / "prompts"
+    prompts.mkdir()
+    np.save(prompts / "wild_v1_close_drawer_0.npy", synthetic_episode_frames(np.random.default_rng(0), 0, 10))
+    (prompts / "wild_v1.json").write_text(json.dumps({"close_drawer": ["wild_v1_close_drawer_0.npy"]}))
+    out = tmp_path / "prompted.json"
+    prompted_success(
+        ["--checkpoint", str(checkpoint), "--dataset", str(play), "--prompts", str(prompts), "--tiers", "wild",
+         "--tasks", "close_drawer", "--prompts-per-task", "1", "--episodes", "1", "--base-rate", "--json", str(out)]
+    )  # fmt: skip
+    result = json.loads(out.read_text())
+    (cell,) = result["cells"]
+    assert cell["k"] >= 1 and cell["episodes"] == 1 and cell["success"] in (0.0, 1.0)
+    assert cell["translation_precision"] * cell["k"] == pytest.approx(
+        round(cell["translation_precision"] * cell["k"])
+    )
+    assert result["base_rate"]["behaviour"] == "random" and set(result["base_rate"]["success"]) == {
+        "close_drawer"
+    }
+    assert result["command"].startswith("python -m scripts.prompted_success")
