@@ -26,6 +26,7 @@ from eval.benchmark.sizes import SIZES
 from eval.policy_ceiling import library_outcomes
 from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
+from lerobot_vip.embedding_library import KnnK
 
 TASKS = SIZES["full"].tasks + SIZES["full"].held_out_tasks  # eval_seed's task index is the position here
 
@@ -57,6 +58,7 @@ def main(argv=None) -> None:
     parser.add_argument("--tasks", nargs="+", default=list(SIZES["full"].tasks))
     parser.add_argument("--prompts-per-task", type=int, default=SIZES["full"].prompts_per_task)
     parser.add_argument("--episodes", type=int, default=SIZES["full"].episodes, help="per prompt")
+    parser.add_argument("--k", default=None, help="override the checkpoint's knn_k ('90', '9%%')")
     parser.add_argument("--base-rate", action="store_true", help="also the library's play on the same seeds")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -71,6 +73,9 @@ def main(argv=None) -> None:
         args.dataset, retrieval.library.episode_index
     )  # task -> (N,) bool, library rows
     settings = retrieval.settings()
+    if args.k is not None:
+        KnnK.parse(args.k)  # a bad k is refused here, before any rollout
+        settings["knn_k"] = args.k
     cells = []
     for tier in args.tiers:
         prompt_set = PromptSet.from_json(args.prompts / f"{tier}_v{args.variant}.json")
