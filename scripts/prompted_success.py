@@ -69,9 +69,8 @@ def main(argv=None) -> None:
         raise SystemExit(
             f"'{args.checkpoint}' is a {policy.config.type} policy; this measures ViP's retrieval."
         )
-    outcomes = library_outcomes(
-        args.dataset, retrieval.library.episode_index
-    )  # task -> (N,) bool, library rows
+    # task -> (N,) bool aligned with the library's rows (evaluation-only labels, for the precision)
+    outcomes = library_outcomes(args.dataset, retrieval.library.episode_index)
     settings = retrieval.settings()
     if args.k is not None:
         KnnK.parse(args.k)  # a bad k is refused here, before any rollout
