@@ -115,6 +115,14 @@ class RandomKeypointPlay:
         return np.clip(np.append(xyz, self.gripper[seg]), -1.0, 1.0)
 
 
+def faucet_lever_point(env: TableTopEnv, reach: float = 0.07) -> np.ndarray:
+    """(2,) xy of the faucet lever ``reach`` m from its pivot, along the lever at its current angle."""
+    pivot = env.data.body(scene.FAUCET_HANDLE_BODY).xpos
+    theta = float(env.environment_state()[8])
+    along_lever = np.array([-np.sin(theta), -np.cos(theta)])  # from the pivot; the joint axis is -z
+    return pivot[:2] + reach * along_lever
+
+
 # Where the hand touches each object, for object-centric play: the scripted experts' push heights (m).
 CONTACT_HEIGHT = {"drawer": 0.045, "mug": 0.035, "faucet": 0.085}
 
@@ -123,13 +131,10 @@ def contact_sites(env: TableTopEnv) -> list[tuple[np.ndarray, float]]:
     """[(xy (2,), contact height)] of the drawer front, the mug and the faucet lever tip (7 cm from its
     pivot), read from the simulator: where an object is, never what to do with it."""
     s = env.environment_state()
-    pivot = env.data.body(scene.FAUCET_HANDLE_BODY).xpos
-    theta = float(s[8])
-    lever_tip = pivot[:2] + 0.07 * np.array([-np.sin(theta), -np.cos(theta)])
     return [
         (env.data.geom("drawer_front").xpos[:2].copy(), CONTACT_HEIGHT["drawer"]),
         (s[:2].copy(), CONTACT_HEIGHT["mug"]),
-        (lever_tip, CONTACT_HEIGHT["faucet"]),
+        (faucet_lever_point(env), CONTACT_HEIGHT["faucet"]),
     ]
 
 
@@ -216,10 +221,7 @@ def _waypoints(task: str, env: TableTopEnv) -> list[Waypoint]:
             Waypoint((x0 - 0.065, my, 0.03), speed=0.006),
         ]
     # faucet: push the lever sideways at 7 cm from the pivot
-    pivot = d.body(scene.FAUCET_HANDLE_BODY).xpos
-    theta = float(s[8])
-    direction = np.array([-np.sin(theta), -np.cos(theta)])  # lever from the pivot, joint axis -z
-    cx, cy = pivot[:2] + 0.07 * direction
+    cx, cy = faucet_lever_point(env)
     side = -1.0 if task == "turn_faucet_right" else 1.0  # start on the left to push right, and back
     x0 = cx + side * (_FINGER_HALF_X + 0.011 + 0.012)
     return [
