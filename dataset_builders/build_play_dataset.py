@@ -6,8 +6,8 @@
 Each episode i runs with seed ``--seed + i`` (env reset and behaviour): random keypoint play by
 default (no task, no label), object-centric play (``--behaviour object``: keypoints near the objects,
 still no task; a named play variant, ``ObjectCentricPlay``), or a scripted expert. Generation runs on
-``--workers`` processes and writes each finished episode to ``<out>.staging/`` atomically; a killed build rerun with the same
-command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
+``--workers`` processes and writes each finished episode to ``<out>.staging/`` atomically; a killed
+build rerun with the same command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
 the staging folder at the end, by ``--workers`` writer processes on contiguous shards merged with
 LeRobot's ``aggregate_datasets``. An existing output is never overwritten.
 
