@@ -11,7 +11,7 @@ import pytest
 from eval.benchmark.__main__ import keep_datasets_cache_in, parse_args
 from eval.benchmark.cells import BENCHMARK_VERSION, BenchmarkMismatchError, CellStore, cell_id
 from eval.benchmark.report import build_report, load_results
-from eval.benchmark.sizes import SIZES
+from eval.benchmark.sizes import OBJECT_PLAY_K, SIZES
 from eval.provenance import machine
 
 
@@ -141,6 +141,37 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
         load_results(tmp_path / "results.json")
 
 
+def test_report_puts_object_centric_play_beside_the_papers_play_with_its_controls_at_each_k(tmp_path):
+    def cell(row, task, success, seed=0, **kw):
+        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
+                "episodes": 10, "success": success, **kw}  # fmt: skip
+
+    tasks = SIZES["smoke"].tasks
+    prompted = dict(tier="wild", prompt=0, translation_precision=0.3, k=4, library_base_rate=0.2)
+    cells = [cell("random_play", t, 0.1, seed=None) for t in tasks]
+    cells += [cell("object_play", t, 0.2, seed=None) for t in tasks]
+    cells += [cell("vip", t, 0.25, **prompted, knn_k="3%") for t in tasks]
+    assert "## Object-centric play" not in build_report(_results(cells), tmp_path)  # not run: no section
+    for k, ours in zip(OBJECT_PLAY_K, (0.3, 0.5), strict=False):
+        cells += [cell(f"vip_object_play_k{k}", t, ours, **{**prompted, "knn_k": k}) for t in tasks]
+        cells += [cell(f"vip_object_play_random_k{k}", t, 0.1, knn_k=k) for t in tasks]
+        cells += [cell(f"vip_object_play_oracle_k{k}", t, 0.9, knn_k=k) for t in tasks]
+    text = build_report(_results(cells), tmp_path)
+    section = text.split("## Object-centric play")[1].split("\n## ")[0]
+    lines = section.splitlines()
+    assert "| Random play on the evaluation seeds (the paper's play) | 10.0 | 10.0 |" in lines
+    assert "| Object-centric play on the evaluation seeds | 20.0 | 20.0 |" in lines
+    assert "| ViP (Ours), the paper's play, k = 3% | 25.0 | 25.0 |" in lines
+    k = OBJECT_PLAY_K[1]
+    assert f"| ViP (Ours), object-centric play, k = {k} | 50.0 | 50.0 |" in lines
+    assert f"| ViP (Random), object-centric play, k = {k} | 10.0 | 10.0 |" in lines
+    assert f"| ViP (Oracle, k), object-centric play, k = {k} | 90.0 | 90.0 |" in lines
+    per_task = next(line for line in lines if line.startswith(f"| 1 | {tasks[0]} |"))
+    assert per_task.endswith("| 0.30 (0.20) | 0.30 (0.20) |")  # wild precision at each k (base rate)
+    zero_shot = text.split("## Table II layout")[1].split("\n## ")[0]
+    assert "50.0" not in zero_shot  # a named variant's rows are never mixed into the paper's table
+
+
 def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_own_count():
     full = SIZES["full"]
     assert full.runs_at("vip", 1) and full.runs_at("k_ablation", 0) and not full.runs_at("k_ablation", 1)
@@ -153,6 +184,7 @@ def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_
     assert SIZES["demo"].unprompted_episodes == SIZES["demo"].episodes  # unset: the same as a prompted cell
 
 
+@pytest.mark.slow  # ~5-12 min: real trainings and rollouts; CI runs it (`make test-slow` in .ci/run)
 def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     """Human videos -> encoders -> play data -> lerobot-train -> rollouts -> REPORT.md on the smoke size cut
     to one tier and the ViP rows (CI's `make benchmark-smoke` runs every row); then a killed cell (its file
@@ -171,6 +203,8 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "vip_agent_agnostic_workspace_clips",
         "k_ablation_controls",
         "act_play",
+        "object_play",
+        "vip_object_play",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -179,9 +213,21 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     at_k = {
         f"{c}_k{k}" for c in ("vip_random", "vip_oracle") for k in size.k_ablation
     }  # k_ablation_controls'
-    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls, *at_k} - {
-        "k_ablation_controls"
+    object_rows = {  # the named play variant: ViP on object-centric play at each k, its controls at that k
+        f"vip_object_play{c}_k{k}" for c in ("", "_random", "_oracle") for k in OBJECT_PLAY_K
     }
+    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls, *at_k, *object_rows} - {
+        "k_ablation_controls",
+        "vip_object_play",
+    }
+    object_library = json.loads(
+        (out / "s0" / "v1" / "play_object" / "meta" / "vip_episode_outcomes.json").read_text()
+    )
+    assert object_library["behaviour"] == "object" and object_library["seeds"] == [0, size.play_episodes - 1]
+    for k in OBJECT_PLAY_K:  # the paper's tasks, retrieval at that k, one cell per task and prompt
+        at = [c for c in results["cells"] if c["row"] == f"vip_object_play_k{k}"]
+        assert sorted(c["task"] for c in at) == sorted(size.tasks) and {c["knn_k"] for c in at} == {k}
+    assert "## Object-centric play" in report.read_text()
     random_at_k = [c for c in results["cells"] if c["row"] == f"vip_random_k{size.k_ablation[-1]}"]
     assert len(random_at_k) == len(size.tasks) and all(c["knn_k"] == size.k_ablation[-1] for c in random_at_k)
     assert {c["k"] for c in random_at_k} == {4}  # 25% of the 16-episode library
@@ -268,6 +314,8 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
             "play_agent_agnostic_workspace_clips",
             "vip_cosine",
             "train_vip_paper_design",
+            "play_object",
+            "train_vip_object_play",
         )
     ]
     for path in measured_for:

@@ -55,6 +55,8 @@ LABELS = {
     "diffusion_play": "LeRobot Diffusion, play data (no task: lower reference)",
     "act_expert": "LeRobot ACT, per-task labelled expert demos (upper reference, not zero-shot)",
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
+    "object_play": "Object-centric play (named play variant) on the evaluation seeds",
+    "vip_object_play": "ViP (Ours), object-centric play (named play variant)",
 }
 PROMPTED = (
     "human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic",
@@ -108,6 +110,8 @@ def build_report(results: dict, out: Path) -> str:
     cells, size = results["cells"], results["size_config"]
     variants, tasks, held_out = size["variants"], size["tasks"], size["held_out_tasks"]
     rows_run = {c["row"] for c in cells}
+    if any(r.startswith("vip_object_play_k") for r in rows_run):
+        rows_run.add("vip_object_play")  # measured at each k of OBJECT_PLAY_K
     lines = [
         f"# ViP benchmark report (size {results['size']})",
         "",
@@ -275,6 +279,8 @@ def build_report(results: dict, out: Path) -> str:
             lines.append(f"| {c['library_of']} | {c['variant']} | {c['seed']} | {sep['mean_pairwise_cosine']:.2f} | "
                          + " | ".join(f"{sep[t]['precision']:.2f} ({sep[t]['base_rate']:.2f})" for t in tasks) + " |")  # fmt: skip
 
+    lines += _object_play_section(cells, size)
+
     # --- the k ablation (Fig. 4) -------------------------------------------------------------------
     k_rows = {c["row"] for c in cells if c["row"].startswith("vip_k")}
     if k_rows and select(cells, row="vip", tier="wild"):
@@ -362,6 +368,72 @@ def build_report(results: dict, out: Path) -> str:
         lines += ["", "The paper's Table I (ViP with a DVD similarity trained on labelled robot demos) is not run at "
                   "this size: add --rows vip_dvd_seen_demos vip_dvd_unseen_demos."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _object_play_section(cells: list[dict], size: dict) -> list[str]:
+    """The named play variant (object-centric play) beside the paper's play: per tier, ViP on each library at
+    each k with its controls at that k and each play's own rate on the evaluation seeds; then per task."""
+    from eval.benchmark.sizes import OBJECT_PLAY_K
+
+    variants, tasks = size["variants"], size["tasks"]
+    ks = [k for k in OBJECT_PLAY_K if select(cells, row=f"vip_object_play_k{k}")]
+    if not ks:
+        return []
+
+    def paper_tasks(row: str, **where) -> list[dict]:
+        return [c for c in select(cells, row=row, **where) if c["task"] in tasks]
+
+    vip_k = next((c["knn_k"] for c in select(cells, row="vip")), None)
+    lines = ["", "## Object-centric play (a named play variant, not the paper's play)", "",
+             "The same play seeds rolled out with object-centric play (each keypoint of DVD's play drawn near one of "
+             "the objects; still no task, no label), embedded by the same f_theta, ViP trained on it with the same "
+             "recipe, prompted by the same held-out human videos; its ViP (Random) and ViP (Oracle, k) at the same k "
+             "beside it, and each play's own success on the evaluation seeds. The paper's three tasks, success % (sd "
+             "over training seeds). 9% was chosen from side runs on env 1, seed 0's own prompts (docs/"
+             "policy_ceiling.md): that cell is not a clean test of it.", ""]  # fmt: skip
+    header = "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |"
+    for tier in size["tiers"]:
+        lines += [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "", header,
+                  "|---|" + "---|" * (len(variants) + 1)]  # fmt: skip
+        table = [("Random play on the evaluation seeds (the paper's play)", "random_play", {}),
+                 ("Object-centric play on the evaluation seeds", "object_play", {})]  # fmt: skip
+        if vip_k is not None:
+            table.append((f"ViP (Ours), the paper's play, k = {vip_k}", "vip", {"tier": tier}))
+        for k in ks:
+            table += [(f"ViP (Ours), object-centric play, k = {k}", f"vip_object_play_k{k}", {"tier": tier}),
+                      (f"ViP (Random), object-centric play, k = {k}", f"vip_object_play_random_k{k}", {}),
+                      (f"ViP (Oracle, k), object-centric play, k = {k}", f"vip_object_play_oracle_k{k}", {})]  # fmt: skip
+        for label, row, where in table:
+            if not select(cells, row=row):
+                continue
+            per_env = [_mean_sd(paper_tasks(row, variant=v, **where)) for v in variants]
+            avg = _mean_sd(paper_tasks(row, **where))
+            lines.append(f"| {label} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
+                         + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
+        lines.append("")
+    header = ["object play"] + [
+        f"{what}, k = {k}" for k in ks for what in (*(f"ours {t}" for t in size["tiers"]), "Random", "Oracle")
+    ] + [f"precision wild, k = {k} (base rate)" for k in ks]  # fmt: skip
+    lines += [
+        "Per task:",
+        "",
+        "| variant | task | " + " | ".join(header) + " |",
+        "|---|---|" + "---|" * len(header),
+    ]
+    for v in variants:
+        for task in tasks:
+            vals = [_fmt(*_mean_sd(select(cells, row="object_play", variant=v, task=task))[:2])]
+            for k in ks:
+                vals += [_fmt(*_mean_sd(select(cells, row=f"vip_object_play_k{k}", variant=v, task=task, tier=t))[:2])
+                         for t in size["tiers"]]  # fmt: skip
+                vals += [_fmt(*_mean_sd(select(cells, row=f"vip_object_play_{c}_k{k}", variant=v, task=task))[:2])
+                         for c in ("random", "oracle")]  # fmt: skip
+            for k in ks:
+                wild = select(cells, row=f"vip_object_play_k{k}", variant=v, task=task, tier="wild")
+                vals.append(f"{np.mean([c['translation_precision'] for c in wild]):.2f} "
+                            f"({wild[0]['library_base_rate']:.2f})" if wild else "—")  # fmt: skip
+            lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")
+    return lines
 
 
 def _time_per_stage(results: dict) -> list[str]:

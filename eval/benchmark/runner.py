@@ -41,6 +41,12 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | or of the three other tasks only (unseen), collected in env 1 and env 4; wild prompts |
 | act_expert / diffusion_expert | the same trained per task on labelled scripted-expert demos: the         |
 |                      | single-task upper reference (R3M's place in the paper's Kitchen table)             |
+| object_play          | a named play variant (not the paper's play): object-centric play (keypoints drawn  |
+|                      | near the objects, no task) on the evaluation seeds, the paper's tasks: its base rate |
+| vip_object_play      | ViP (ours) trained and retrieving on a library of that play (the same play seeds,  |
+|                      | encoder and recipe as vip), at each k of OBJECT_PLAY_K (cells vip_object_play_k<k>) |
+|                      | with its controls at that k (vip_object_play_random_k<k>, _oracle_k<k>); the paper's |
+|                      | tasks                                                                               |
 
 Zero-shot integrity: the encoders see human videos only, ViP and the *_play baselines never see a task
 label; the outcome labels of play episodes are read here for the oracle and random controls and for
@@ -61,6 +67,7 @@ from eval.benchmark import stages
 from eval.benchmark.cells import CellStore, cell_id
 from eval.benchmark.sizes import (
     HELD_OUT_TASKS,
+    OBJECT_PLAY_K,
     TABLE_I_DEMO_VARIANTS,
     TABLE_I_ROWS,
     WORKSPACE_CLIPS_ROWS,
@@ -141,6 +148,8 @@ class Benchmark:
         for variant in size.variants:
             if self.wants("random_play"):
                 self.random_play(variant)
+            if self.wants("object_play"):
+                self.random_play(variant, row="object_play")
         pending = {seed: self.pending_variants(seed) for seed in size.seeds}
         done = [unit_name(s, v) for s in size.seeds for v in size.variants if v not in pending[s]]
         if done:
@@ -275,6 +284,8 @@ class Benchmark:
                                    encoders / "backbone_cosine", prompts)  # fmt: skip
         if any(self.wants(r) for r in ON_PAPER_DESIGN_CHECKPOINT):
             self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
+        if self.wants("vip_object_play"):
+            self.object_play_cells(folder, logs, variant, seed, encoders, prompts)
         if self.wants("vip_cosine") and design != "key_value":
             # the paper's design reads its keys: the cosine row needs its own training
             play_cosine = stages.lerobot_dataset(
@@ -363,6 +374,39 @@ class Benchmark:
                 ("vip_paper_design_oracle", "oracle_k"),
             ):
                 self.control_cells(row, condition, policy, outcomes, variant, seed)
+        policy.close()
+
+    def object_play_cells(
+        self, folder: Path, logs: Path, variant: int, seed: int, encoders: Path, prompts: dict[str, Path]
+    ) -> None:
+        """The named play variant: the same play seeds rolled out with object-centric play (``--behaviour
+        object``), embedded by the same f_theta, ViP trained on it with the vip row's recipe; at each k of
+        OBJECT_PLAY_K its prompted cells (``vip_object_play_k<k>``) and its ViP (Random) and ViP (Oracle, k)
+        controls at that k, the paper's tasks. Nothing here reads a label but the controls and the precision."""
+        size, tasks = self.size, self.size.tasks
+        cells = [cell_id("separability_vip_object_play", variant, "all", seed)]
+        for k in OBJECT_PLAY_K:
+            cells += self.prompted_cell_ids(f"vip_object_play_k{k}", variant, seed, tuple(prompts), tasks)
+            cells += [cell_id(f"vip_object_play_{c}_k{k}", variant, t, seed) for c in ("random", "oracle")
+                      for t in tasks]  # fmt: skip
+        if self.store.stored(cells):
+            return  # measured: neither its library nor its training are needed
+        play = stages.lerobot_dataset(
+            folder / "play_object", logs / "play_object.log", variant, size.play_episodes, size.image_size,
+            behaviour="object", encoder=encoders / "vip",
+        )  # fmt: skip
+        self.store.note_data(f"{logs.name}/play_object", play)
+        checkpoint = self.train(folder, logs, "vip_object_play", play, seed, ["--policy.type=vip",
+                                f"--policy.encoder_path={encoders / 'vip'}", *size.vip_args])  # fmt: skip
+        policy = SavedPolicy(checkpoint)
+        outcomes = library_outcomes(play, policy.retrieval.library.episode_index)
+        self.separability_cell("vip_object_play", policy, outcomes, variant, seed)
+        for k in OBJECT_PLAY_K:
+            self.prompted_cells(f"vip_object_play_k{k}", policy, outcomes, variant, seed, prompts, {"knn_k": k},
+                                tasks=tasks)  # fmt: skip
+            for row, condition in CONTROLS:  # vip_random -> vip_object_play_random_k<k>
+                self.control_cells(f"{row.replace('vip_', 'vip_object_play_')}_k{k}", condition, policy, outcomes,
+                                   variant, seed, knn_k=k, tasks=tasks)  # fmt: skip
         policy.close()
 
     # --- training -----------------------------------------------------------------------------------
@@ -486,23 +530,31 @@ class Benchmark:
 
         self.store.get_or_run(cell_id(f"separability_{row}", variant, "all", seed), measure)
 
-    def random_play(self, variant: int) -> None:
-        from lerobot_vip.envs.tabletop.behaviours import RandomKeypointPlay, rollout
+    def random_play(self, variant: int, row: str = "random_play") -> None:
+        """The play itself on the evaluation seeds, no policy: DVD's random keypoint play (``random_play``, every
+        task) or the named object-centric play (``object_play``, the paper's tasks)."""
+        from lerobot_vip.envs.tabletop.behaviours import ObjectCentricPlay, RandomKeypointPlay, rollout
         from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
 
-        for t, task in enumerate(self.all_tasks):
+        play, tasks = (
+            (RandomKeypointPlay, self.all_tasks)
+            if row == "random_play"
+            else (ObjectCentricPlay, self.size.tasks)
+        )
+        for task in tasks:
+            t = self.all_tasks.index(task)
 
             def measure(task=task, t=t) -> dict:
                 env = TableTopEnv(task=task, variant=variant, obs_type="state", render_mode=None)
                 start = eval_seed(variant, t)
                 wins = [
-                    bool(rollout(env, RandomKeypointPlay(), start + i)["is_success"])
+                    bool(rollout(env, play(), start + i)["is_success"])
                     for i in range(self.size.unprompted_episodes)
                 ]
                 env.close()
-                return {**self._base("random_play", variant, task, None), "success": float(np.mean(wins))}
+                return {**self._base(row, variant, task, None), "success": float(np.mean(wins))}
 
-            self._report(self.store.get_or_run(cell_id("random_play", variant, task), measure))
+            self._report(self.store.get_or_run(cell_id(row, variant, task), measure))
 
     def prompted_cell_ids(
         self, row: str, variant: int, seed: int, tiers: tuple[str, ...], tasks: tuple[str, ...] | None = None

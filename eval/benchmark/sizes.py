@@ -141,6 +141,8 @@ ALL_ROWS: tuple[str, ...] = (
     "diffusion_expert",
     "vip_dvd_seen_demos",
     "vip_dvd_unseen_demos",
+    "object_play",
+    "vip_object_play",
 )
 # The paper's Table I (not zero-shot): the DVD similarity is trained on human videos plus labelled robot demos
 # collected in env 1 and its rearranged version (env 4) (those of the two a size evaluates; env 1 at least), of
@@ -150,8 +152,19 @@ TABLE_I_ROWS: dict[str, str] = {
     "vip_dvd_unseen_demos": "unseen_robot_demos",
 }
 TABLE_I_DEMO_VARIANTS: tuple[int, ...] = (1, 4)
+# The named play variant (not the paper's play): object-centric play (``--behaviour object``: DVD's keypoint play
+# with each keypoint drawn near one of the objects, still no task). ``object_play``: that play's own success on the
+# evaluation seeds (its base rate); ``vip_object_play``: ViP trained and retrieving on a library of it (the same
+# seeds, encoder and recipe as ``vip``), at each k of OBJECT_PLAY_K with its ViP (Random) and ViP (Oracle, k)
+# controls at that k. The paper's three tasks only (its cost is a library build and a training per unit).
+OBJECT_PLAY_ROWS: tuple[str, ...] = ("object_play", "vip_object_play")
+# 3% is the vip row's own k; 9% the larger k session 25's side runs pointed to (docs/policy_ceiling.md), on s0 v1's
+# own held-out prompts: that unit is not a clean test of it, the other variants and seed 1 are.
+OBJECT_PLAY_K: tuple[str, ...] = ("3%", "9%")
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
-EXPENSIVE_ROWS: tuple[str, ...] = ("vip_cosine", "diffusion_play", "act_expert", "diffusion_expert")
+EXPENSIVE_ROWS: tuple[str, ...] = (
+    "vip_cosine", "diffusion_play", "act_expert", "diffusion_expert", *OBJECT_PLAY_ROWS,
+)  # fmt: skip
 # The named workspace-clips variants: human clips filmed in the robot's workspace join the encoder's training (two
 # more human builds and two encoders per seed, ~8 min at the demo's size): measured by the smoke and full sizes.
 WORKSPACE_CLIPS_ROWS: tuple[str, ...] = ("vip_workspace_clips", "vip_agent_agnostic_workspace_clips")
