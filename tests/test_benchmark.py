@@ -155,7 +155,8 @@ def test_report_puts_object_centric_play_beside_the_papers_play_with_its_control
     for k, ours in zip(OBJECT_PLAY_K, (0.3, 0.5), strict=False):
         cells += [cell(f"vip_object_play_k{k}", t, ours, **{**prompted, "knn_k": k}) for t in tasks]
         cells += [cell(f"vip_object_play_random_k{k}", t, 0.1, knn_k=k) for t in tasks]
-        cells += [cell(f"vip_object_play_oracle_k{k}", t, 0.9, knn_k=k) for t in tasks]
+        cells += [cell(f"vip_object_play_oracle_k{k}", t, 0.9, knn_k=k) for t in tasks[:-1]]
+        cells += [cell(f"vip_object_play_oracle_k{k}", tasks[-1], None, knn_k=k)]  # fewer positives than k
     text = build_report(_results(cells), tmp_path)
     section = text.split("## Object-centric play")[1].split("\n## ")[0]
     lines = section.splitlines()
@@ -165,7 +166,10 @@ def test_report_puts_object_centric_play_beside_the_papers_play_with_its_control
     k = OBJECT_PLAY_K[1]
     assert f"| ViP (Ours), object-centric play, k = {k} | 50.0 | 50.0 |" in lines
     assert f"| ViP (Random), object-centric play, k = {k} | 10.0 | 10.0 |" in lines
-    assert f"| ViP (Oracle, k), object-centric play, k = {k} | 90.0 | 90.0 |" in lines
+    assert (
+        f"| ViP (Oracle, k), object-centric play, k = {k} * | 90.0 | 90.0 |" in lines
+        and "no oracle" in section
+    )
     per_task = next(line for line in lines if line.startswith(f"| 1 | {tasks[0]} |"))
     assert per_task.endswith("| 0.30 (0.20) | 0.30 (0.20) |")  # wild precision at each k (base rate)
     zero_shot = text.split("## Table II layout")[1].split("\n## ")[0]

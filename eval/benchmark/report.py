@@ -403,13 +403,21 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
             table += [(f"ViP (Ours), object-centric play, k = {k}", f"vip_object_play_k{k}", {"tier": tier}),
                       (f"ViP (Random), object-centric play, k = {k}", f"vip_object_play_random_k{k}", {}),
                       (f"ViP (Oracle, k), object-centric play, k = {k}", f"vip_object_play_oracle_k{k}", {})]  # fmt: skip
+        starred = False
         for label, row, where in table:
             if not select(cells, row=row):
                 continue
             per_env = [_mean_sd(paper_tasks(row, variant=v, **where)) for v in variants]
             avg = _mean_sd(paper_tasks(row, **where))
-            lines.append(f"| {label} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
+            short = any(
+                c.get("success") is None for c in paper_tasks(row, **where)
+            )  # too few positives for k
+            starred |= short
+            lines.append(f"| {label}{' *' if short else ''} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
                          + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
+        if starred:
+            lines += ["", "\\* over the tasks the library has at least k positive episodes of (the others have no "
+                      "oracle)."]  # fmt: skip
         lines.append("")
     header = ["object play"] + [
         f"{what}, k = {k}" for k in ks for what in (*(f"ours {t}" for t in size["tiers"]), "Random", "Oracle")
