@@ -188,7 +188,8 @@ def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_
     assert SIZES["demo"].unprompted_episodes == SIZES["demo"].episodes  # unset: the same as a prompted cell
 
 
-@pytest.mark.slow  # ~5-12 min: real trainings and rollouts; CI runs it (`make test-slow` in .ci/run)
+@pytest.mark.slow  # ~6 min alone, 15+ beside other jobs: real trainings and rollouts; CI runs it (`make test-slow`)
+@pytest.mark.timeout(3600)
 def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     """Human videos -> encoders -> play data -> lerobot-train -> rollouts -> REPORT.md on the smoke size cut
     to one tier and the ViP rows (CI's `make benchmark-smoke` runs every row); then a killed cell (its file
