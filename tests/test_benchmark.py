@@ -302,7 +302,8 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     )
     assert all(len(d) == 1 for d in artifacts.values())
     unit = json.loads((out / "units" / "s0_v1.json").read_text())  # the (seed, variant) ran to its end
-    assert set(unit["rows"]) == set(rows) and len(unit["cells"]) == len(
+    unit_rows = {f"{r}@{'+'.join(OBJECT_PLAY_K)}" if r == "vip_object_play" else r for r in rows}
+    assert set(unit["rows"]) == unit_rows and len(unit["cells"]) == len(
         [c for c in results["cells"] if c.get("seed") == 0]
     )
 

@@ -389,8 +389,9 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
              "the objects; still no task, no label), embedded by the same f_theta, ViP trained on it with the same "
              "recipe, prompted by the same held-out human videos; its ViP (Random) and ViP (Oracle, k) at the same k "
              "beside it, and each play's own success on the evaluation seeds. The paper's three tasks, success % (sd "
-             "over training seeds). 9% was chosen from side runs on env 1, seed 0's own prompts (docs/"
-             "policy_ceiling.md): that cell is not a clean test of it.", ""]  # fmt: skip
+             "over training seeds). The ks are the vip row's own and two points of the paper's play's k ablation (below), "
+             "so the two plays meet at equal k; session 25's side runs on env 1, seed 0's own prompts had pointed to "
+             "6-15% (docs/policy_ceiling.md).", ""]  # fmt: skip
     header = "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |"
     for tier in size["tiers"]:
         lines += [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "", header,

@@ -134,8 +134,10 @@ class Benchmark:
         return self.wants(row) and self.size.runs_at(row, seed)
 
     def unit_rows(self, seed: int) -> list[str]:
-        """The rows a (seed, variant) unit measures."""
-        return [r for r in self.rows if self.size.runs_at(r, seed)]
+        """The rows a (seed, variant) unit measures; ``vip_object_play`` names its k values
+        (``vip_object_play@3%+5%+10%``), so a unit run with other OBJECT_PLAY_K is not taken as complete."""
+        rows = [r for r in self.rows if self.size.runs_at(r, seed)]
+        return [f"{r}@{'+'.join(OBJECT_PLAY_K)}" if r == "vip_object_play" else r for r in rows]
 
     def pending_variants(self, seed: int) -> list[int]:
         """The variants of ``seed`` whose unit has not run to its end with the rows wanted now."""

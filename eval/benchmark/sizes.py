@@ -158,9 +158,9 @@ TABLE_I_DEMO_VARIANTS: tuple[int, ...] = (1, 4)
 # seeds, encoder and recipe as ``vip``), at each k of OBJECT_PLAY_K with its ViP (Random) and ViP (Oracle, k)
 # controls at that k. The paper's three tasks only (its cost is a library build and a training per unit).
 OBJECT_PLAY_ROWS: tuple[str, ...] = ("object_play", "vip_object_play")
-# 3% is the vip row's own k; 9% the larger k session 25's side runs pointed to (docs/policy_ceiling.md), on s0 v1's
-# own held-out prompts: that unit is not a clean test of it, the other variants and seed 1 are.
-OBJECT_PLAY_K: tuple[str, ...] = ("3%", "9%")
+# 3% is the vip row's own k; 5% and 10% are points of the full size's k ablation of the paper's play, so both plays
+# are compared at equal k (session 25's side runs on s0 v1's own prompts pointed to 6-15%: docs/policy_ceiling.md).
+OBJECT_PLAY_K: tuple[str, ...] = ("3%", "5%", "10%")
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
 EXPENSIVE_ROWS: tuple[str, ...] = (
     "vip_cosine", "diffusion_play", "act_expert", "diffusion_expert", *OBJECT_PLAY_ROWS,
