@@ -249,3 +249,22 @@ def test_prompted_success_runs_the_benchmarks_prompted_cell_on_any_checkpoint(ta
         "close_drawer"
     }
     assert result["command"].startswith("python -m scripts.prompted_success")
+
+
+def test_the_aligned_mean_keeps_a_step_that_the_mean_blurs_over_two_timings():
+    """scripts/aligned_mean_probe.py: plans doing one move at different times average (DBA) into a plan that makes
+    the whole move at once, where the point-by-point mean makes part of it over the whole spread of timings."""
+    from scripts.aligned_mean_probe import dba, dtw_path
+
+    plans = np.zeros((3, 13, 4))
+    for plan, start in zip(plans, (4, 5, 8), strict=True):  # x steps 0 -> 1 m at point 4, 5 or 8
+        plan[start:, 0] = 1.0
+    barycenter = dba(plans)
+    assert set(np.round(barycenter[:, 0], 6)) == {0.0, 1.0}  # no partial move
+    assert set(np.round(plans.mean(0)[:, 0], 6)) > {0.0, 1.0}  # the mean has 1/3 and 2/3 steps
+    assert barycenter.shape == (13, 4) and np.all(barycenter[:, 1:] == 0)
+    path = dtw_path(plans[0], plans[2])  # a warping path: from start to end, monotone
+    assert path[0] == (0, 0) and path[-1] == (12, 12)
+    assert all(
+        0 <= i2 - i1 <= 1 and 0 <= j2 - j1 <= 1 for (i1, j1), (i2, j2) in zip(path, path[1:], strict=False)
+    )
