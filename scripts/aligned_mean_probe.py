@@ -9,7 +9,8 @@ and each of its points becomes the mean of the plan points DTW aligns with it:
 
     b_0 = the medoid of the v_i;  b_{t+1}[p] = mean {v_i[q] : (p, q) on the DTW path of v_i against b_t}
 
-on the raw trajectories (metres; the DTW cost on xyz), then standardised as the library's values are. Label-free
+on the raw trajectories (metres; the DTW cost on xyz; warps of at most BAND points; each point clipped to the
+range of the k plans at that point), then standardised as the library's values are. Label-free
 and inference only: the same checkpoint, rows and seeds as the ``mean`` aggregate.
 
 It patches ``episode_values.aggregate_values`` ("mean" becomes the aligned mean) in this process and runs
@@ -31,11 +32,16 @@ import torch
 import lerobot_vip.episode_values as ev
 
 ITERATIONS = 10
+BAND = 4  # points (one 20-step play segment is ~4 of the 13): a push may shift by a segment, not more
 
 
-def dtw_path(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
-    """The DTW alignment of a (P, C) against b (Q, C), Euclidean cost: [(i, j)] from (0, 0) to (P-1, Q-1)."""
+def dtw_path(a: np.ndarray, b: np.ndarray, band: int | None = None) -> list[tuple[int, int]]:
+    """The DTW alignment of a (P, C) against b (Q, C), Euclidean cost: [(i, j)] from (0, 0) to (P-1, Q-1);
+    ``band``: only |i - j| <= band (a Sakoe-Chiba band)."""
     cost = np.linalg.norm(a[:, None] - b[None], axis=-1)  # (P, Q)
+    if band is not None:
+        i, j = np.indices(cost.shape)
+        cost[np.abs(i - j) > band] = np.inf
     acc = np.full((len(a) + 1, len(b) + 1), np.inf)
     acc[0, 0] = 0.0
     for i in range(1, len(a) + 1):
@@ -49,7 +55,9 @@ def dtw_path(a: np.ndarray, b: np.ndarray) -> list[tuple[int, int]]:
     return path[::-1]
 
 
-def dba(plans: np.ndarray, iterations: int = ITERATIONS, cost_dims: int = 3) -> np.ndarray:
+def dba(
+    plans: np.ndarray, iterations: int = ITERATIONS, cost_dims: int = 3, band: int | None = BAND
+) -> np.ndarray:
     """DTW barycenter of plans (k, P, S) -> (P, S); the alignment cost on the first ``cost_dims`` channels. It
     starts from the medoid plan (least summed L2 distance to the others): started from the point-by-point mean, a
     blur equidistant from both timings, DTW has no side to pull it to."""
@@ -58,11 +66,13 @@ def dba(plans: np.ndarray, iterations: int = ITERATIONS, cost_dims: int = 3) -> 
     for _ in range(iterations):
         sums, counts = np.zeros_like(barycenter), np.zeros(len(barycenter))
         for plan in plans:
-            for p, q in dtw_path(barycenter[:, :cost_dims], plan[:, :cost_dims]):
+            for p, q in dtw_path(barycenter[:, :cost_dims], plan[:, :cost_dims], band):
                 sums[p] += plan[q]
                 counts[p] += 1
         barycenter = sums / counts[:, None]
-    return barycenter
+    # within what the k plans do at each point: the reset pose (the first point, the same in every episode, a
+    # near-zero std in the library's standardisation) must not move
+    return np.clip(barycenter, plans.min(0), plans.max(0))
 
 
 def main(argv: list[str]) -> None:
