@@ -42,8 +42,8 @@ from eval.provenance import provenance, write_result
 MODES = ("open_loop", "keypoints", "plan", "mean_plan")
 
 
-def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
-    """episode_index -> {"actions" (T, 4), "state" (T, 4)} from a play dataset's parquet files."""
+def load_episode_columns(dataset: Path, columns: list[str]) -> dict[int, dict[str, np.ndarray]]:
+    """episode_index -> {column: (T, ...) in frame order} from a LeRobotDataset's parquet files."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -51,19 +51,20 @@ def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
     if not files:
         raise FileNotFoundError(f"No data parquet files under '{dataset}/data': not a LeRobotDataset root.")
     table = pa.concat_tables(
-        [
-            pq.read_table(f, columns=["episode_index", "frame_index", "action", "observation.state"])
-            for f in files
-        ]
+        [pq.read_table(f, columns=["episode_index", "frame_index", *columns]) for f in files]
     )
     episodes = table.column("episode_index").to_numpy()
     order = np.lexsort((table.column("frame_index").to_numpy(), episodes))
-    actions = np.stack(table.column("action").to_numpy(zero_copy_only=False))[order]
-    states = np.stack(table.column("observation.state").to_numpy(zero_copy_only=False))[order]
+    data = {c: np.stack(table.column(c).to_numpy(zero_copy_only=False))[order] for c in columns}
     episodes = episodes[order]
+    return {int(e): {c: data[c][episodes == e] for c in columns} for e in np.unique(episodes)}
+
+
+def load_episodes(dataset: Path) -> dict[int, dict[str, np.ndarray]]:
+    """episode_index -> {"actions" (T, 4), "state" (T, 4)} from a play dataset's parquet files."""
     return {
-        int(e): {"actions": actions[episodes == e], "state": states[episodes == e]}
-        for e in np.unique(episodes)
+        e: {"actions": cols["action"], "state": cols["observation.state"]}
+        for e, cols in load_episode_columns(dataset, ["action", "observation.state"]).items()
     }
 
 
