@@ -46,6 +46,7 @@ def make_clip(job: Job, config: BuildConfig):
         config.size,
         job.robot_task,
         agent_agnostic=config.agent_agnostic,
+        actor_offset=config.actor_offset and job.split in ("train", "validation"),
     )
     return generate_clip(request)
 
@@ -117,6 +118,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="render every clip without the hand and forearm (a named variant; lerobot_vip/agent_agnostic.py)",
     )
+    p.add_argument(
+        "--actor-offset",
+        action="store_true",
+        help="the person of every wild train and validation clip acts turned up to 65 degrees from the camera, "
+        "filmed obliquely (a named variant of the bridge; prompts stay camera-aligned)",
+    )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--resume", action="store_true", help="continue a killed build in --out")
     p.add_argument("--keep-staging", action="store_true", help="keep the per-clip files after finalising")
@@ -141,6 +148,7 @@ def config_from_args(args: argparse.Namespace) -> BuildConfig:
         workspace_train_clips_per_class=args.workspace_train_clips_per_class,
         workspace_variant=args.workspace_variant,
         agent_agnostic=args.agent_agnostic,
+        actor_offset=args.actor_offset,
     )
 
 
@@ -156,7 +164,8 @@ def prepare_out(out: Path, config: BuildConfig, resume: bool) -> None:
             sys.exit(
                 f"error: {out} holds no {writer.CONFIG_FILE}; it is not a human-video build, refusing to touch it"
             )
-        old = json.loads(cfg_file.read_text())
+        # read through BuildConfig, so a build from before a field existed compares with its default
+        old = BuildConfig.from_dict(json.loads(cfg_file.read_text())).to_dict()
         if old != config.to_dict():
             diff = {k: (old.get(k), v) for k, v in config.to_dict().items() if old.get(k) != v}
             sys.exit(f"error: --resume with other settings than the build in {out}: {diff} (old, new)")

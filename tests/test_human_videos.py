@@ -102,6 +102,61 @@ def test_same_seed_same_clip():
     assert not np.array_equal(a.frames, c.frames)
 
 
+@pytest.mark.parametrize("seed", [2, 7])
+def test_actor_offset_turns_the_persons_directions_away_from_the_cameras(seed):
+    """``actor_offset``: "away" is the person's, who stands turned up to ACTOR_OFFSET_MAX degrees from the camera,
+    so the pushed object moves along the person's away direction, obliquely for the camera; off, the person's
+    frame is the camera's and the clip records no offset."""
+    import dataclasses
+
+    from dataset_builders.human_videos.generate import ACTOR_OFFSET_MAX
+
+    name = "Moving something away from the camera"
+    request = ClipRequest(name, seed=seed, actor_offset=True, **SMALL)
+    clip = generate_clip(request)
+    offset = clip.params["actor_offset_deg"]
+    assert abs(offset) <= ACTOR_OFFSET_MAX
+
+    def heading(v) -> float:  # degrees of a table-plane direction, 0 = +y, as the camera's azimuth
+        return float(np.degrees(np.arctan2(-v[0], v[1])))
+
+    pushed = heading(clip.params["action"]["direction"])
+    camera = float(np.degrees(clip.params["camera"]["azimuth"]))
+    turned = (pushed - camera - offset + 180) % 360 - 180  # the push's direction in the person's frame
+    assert abs(turned) <= 12.5  # the class's +-12 degree spread around the person's away
+    plain = generate_clip(dataclasses.replace(request, actor_offset=False))
+    assert "actor_offset_deg" not in plain.params
+    along_camera = (heading(plain.params["action"]["direction"]) - float(np.degrees(plain.params["camera"]["azimuth"]))
+                    + 180) % 360 - 180  # fmt: skip
+    assert abs(along_camera) <= 12.5
+
+
+def test_actor_offset_applies_to_the_training_clips_and_a_resume_of_an_older_build_compares_with_its_default(
+    tmp_path,
+):
+    """The build flag reaches the wild train / validation clips only (prompts stay camera-aligned), and a
+    build_config.json written before the field existed resumes as actor_offset=False."""
+    from dataset_builders import build_human_videos as bhv
+    from dataset_builders.human_videos.splits import Job
+
+    config = BuildConfig(clips_per_class=1, val_clips_per_class=1, prompts_per_task=1, num_frames=4, size=32,
+                         classes=("Moving something away from the camera",), workspace_prompts=False,
+                         actor_offset=True)  # fmt: skip
+    train = Job("k", "train", "Moving something away from the camera", 0, seed=3)
+    prompt = Job(
+        "p", "prompts_wild", "Moving something away from the camera", 0, seed=3, robot_task="push_cup_forward"
+    )
+    assert "actor_offset_deg" in bhv.make_clip(train, config).params
+    assert "actor_offset_deg" not in bhv.make_clip(prompt, config).params
+
+    old = BuildConfig(workspace_prompts=False).to_dict()
+    del old["actor_offset"]
+    (tmp_path / "build_config.json").write_text(json.dumps(old))
+    bhv.prepare_out(tmp_path, BuildConfig(workspace_prompts=False), resume=True)  # same settings: no exit
+    with pytest.raises(SystemExit, match="actor_offset"):
+        bhv.prepare_out(tmp_path, BuildConfig(workspace_prompts=False, actor_offset=True), resume=True)
+
+
 @pytest.mark.parametrize("name", ["Closing something", "Moving something away from the camera"])
 def test_family_distractors_come_from_the_other_task_families_and_must_stay_still(name):
     """``family_distractors``: 1-2 objects of task families other than the target's, from the split's shape

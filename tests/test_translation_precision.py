@@ -179,3 +179,39 @@ def test_a_research_encoder_records_the_clips_it_saw(tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["validation_top1"] == 0.5  # the rest kept
     fd = record_training_data(tmp_path, ["c/train_n100_s0_fd.npz"], "c/validation_n12_s300000_fd.npz")
     assert fd["family_distractors"] and fd["setting"] == "x"  # an untagged call keeps the recorded setting
+
+
+def test_actor_offset_measure_counts_the_positives_in_each_prompts_top_k_and_the_first_hop():
+    """eval.bridge.actor_offset.measure on a toy encoder: drawer prompts point where the drawer positives lie, cup
+    prompts at a negative, so precision is 1 and 0; wild drawer prompts' nearest workspace prompts are drawer ones."""
+    from eval.bridge.actor_offset import TASKS, measure
+
+    class Toy:  # encode_batch: the clip's first pixel's RGB as its embedding
+        def encode_batch(self, clips):
+            return np.stack([np.asarray(c[0, 0, 0], float) for c in clips])
+
+    def clip(rgb):
+        return np.broadcast_to(np.asarray(rgb, np.uint8), (2, 4, 4, 3)).copy()
+
+    n = 200
+    frames = np.stack(
+        [clip((200, 1, 1) if i < 20 else (1, 1 + i % 50, 200)) for i in range(n)]
+    )  # 20 drawer positives
+    outcomes = {t: np.zeros(n, bool) for t in TASKS}
+    outcomes["close_drawer"][:20] = True
+    outcomes["push_cup_forward"][100:104] = True  # far from where the cup prompts point
+    clips = {tier: {"close_drawer": [clip((210, 2, 1))] * 2, "push_cup_forward": [clip((1, 220, 5))] * 2,
+                    "turn_faucet_right": [clip((1, 1, 230))] * 2} for tier in ("wild", "workspace")}  # fmt: skip
+    result = measure(Toy(), frames, outcomes, clips)
+    cell = {(c["tier"], c["task"], c["knn_k"]): c for c in result["cells"]}
+    assert (
+        cell["wild", "close_drawer", "1%"]["k"] == 2
+        and cell["wild", "close_drawer", "1%"]["precision"] == 1.0
+    )
+    assert (
+        cell["wild", "close_drawer", "3%"]["precision"] == 1.0
+        and cell["wild", "close_drawer", "3%"]["base_rate"] == 0.1
+    )
+    assert cell["workspace", "push_cup_forward", "1%"]["precision"] == 0.0
+    assert result["first_hop"]["close_drawer"] == 0.4  # 2 of its 5 nearest workspace prompts are drawer ones
+    assert result["self_knn"]["close_drawer"] == 1.0

@@ -42,6 +42,9 @@ from lerobot_vip.human_video_dataset import ROBOT_TASK_CLASSES
 DEFAULT_NUM_FRAMES = 16
 DEFAULT_SIZE = 96
 MAX_ATTEMPTS = 40
+# ClipRequest.actor_offset: the person's heading turned by up to this many degrees from the camera's (the TableTop
+# cameras stand 46-63 degrees off the robot's forward axis, lerobot_vip/envs/tabletop/scene.py)
+ACTOR_OFFSET_MAX = 65.0
 # prompts for a robot task show the object family the task acts on
 TASK_FAMILIES = {
     "close_drawer": "drawer",
@@ -72,6 +75,11 @@ class ClipRequest:
     # cup beside a clip that acts on something else), as the robot's workspace always holds all three: which
     # object is in view no longer tells the class, what changes does (the bridge's item 1, a named variant)
     family_distractors: bool = False
+    # the person acts in their own frame, turned up to ACTOR_OFFSET_MAX degrees from the camera's (one uniform draw a
+    # clip): "away" and "left to right" are the person's and the camera films them obliquely, as the robot camera
+    # films the robot's forward push from beside it (the bridge's item 1, oblique views; a named variant). Off: the
+    # person stands at the camera, SSv2's camera-relative classes, bit-identical clips.
+    actor_offset: bool = False
 
 
 @dataclass
@@ -340,13 +348,18 @@ def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
     pool = styles.style_pool(request.split)
     world_yaw = float(rng.uniform(0, 2 * np.pi))
     azimuth = camera_azimuth(rng, style, world_yaw)
-    away, right = _directions(azimuth)
+    # away / right: the person's table-plane directions (the action and the objects they act on are set in them);
+    # camera_away: the camera's (what it must see: distractors stay off its side)
+    offset = float(rng.uniform(-ACTOR_OFFSET_MAX, ACTOR_OFFSET_MAX)) if request.actor_offset else 0.0
+    actor_azimuth = azimuth + np.deg2rad(offset)
+    away, right = _directions(actor_azimuth)
+    camera_away = _directions(azimuth)[0]
     colour = styles.hue_colour(rng, style["hue_bin"])
     origin = np.zeros(3)
     if family in ("drawer", "lidbox", "door"):
-        yaw = azimuth + np.deg2rad(rng.uniform(-35, 35))
+        yaw = actor_azimuth + np.deg2rad(rng.uniform(-35, 35))
     elif family == "tap":
-        yaw = azimuth + np.deg2rad(rng.uniform(-40, 40))
+        yaw = actor_azimuth + np.deg2rad(rng.uniform(-40, 40))
     else:
         yaw = float(rng.uniform(0, 2 * np.pi))
     target = BUILDERS[family](rng, "target", style["variant"], colour, origin, float(yaw))
@@ -393,9 +406,13 @@ def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
             depth=round(float(rng.uniform(*p["depth"])), 4), direction=[round(float(v), 4) for v in direction]
         )
     camera = frame_camera(rng, style, azimuth, center, extent, request.framing)
-    distractors = _place_distractors(rng, int(rng.integers(1, 5)), target, away, avoid, pool.hue_bins, extent)
+    distractors = _place_distractors(
+        rng, int(rng.integers(1, 5)), target, camera_away, avoid, pool.hue_bins, extent
+    )
     if request.family_distractors:
-        distractors += _place_family_distractors(rng, target, distractors, azimuth, away, avoid, pool, extent)
+        distractors += _place_family_distractors(
+            rng, target, distractors, azimuth, camera_away, avoid, pool, extent
+        )
     scenery = sample_scenery(rng, style, pool.hue_bins)
     look = sample_hand_look(rng, style["hand_look"], style["sleeve"])
     xml = scene_xml(scenery, camera, [target, *distractors], look, grasp_body, request.size, excluded)
@@ -452,6 +469,8 @@ def stage(spec: ClassSpec, rng: np.random.Generator, request: ClipRequest):
         "num_frames": request.num_frames,
         "size": request.size,
     }
+    if request.actor_offset:
+        params["actor_offset_deg"] = round(offset, 2)  # the person's heading minus the camera's
     staged = Staged(spec, model, data, target, distractors, camera, style, params, direction, q_sign)
     return staged, plan
 

@@ -37,6 +37,9 @@ class BuildConfig:
     # render every clip without the hand and forearm (the agent-agnostic variant, lerobot_vip/agent_agnostic.py):
     # the same simulations and outcome checks, other pixels; for encoders of that named variant only
     agent_agnostic: bool = False
+    # the wild train and validation clips' person turned up to 65 degrees from the camera (ClipRequest.actor_offset,
+    # a named variant of the bridge); prompts stay as recorded: camera-aligned, SSv2's classes
+    actor_offset: bool = False
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.classes if c not in CLASS_SPECS]

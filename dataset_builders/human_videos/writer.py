@@ -155,6 +155,8 @@ def finalize(out: Path, config: BuildConfig, jobs: list[Job], keep_staging: bool
         "train_workspace_split": config.workspace_train_clips_per_class > 0,
         # the hand and forearm are left out of every frame (a named variant of the bridge)
         "agent_agnostic": config.agent_agnostic,
+        # the wild training clips' person acts turned from the camera (a named variant of the bridge)
+        "actor_offset": config.actor_offset,
         "config": config.to_dict(),
         "outcome_checks": {
             c: {
