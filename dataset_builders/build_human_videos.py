@@ -46,9 +46,17 @@ def make_clip(job: Job, config: BuildConfig):
         config.size,
         job.robot_task,
         agent_agnostic=config.agent_agnostic,
-        actor_offset=config.actor_offset and job.split in ("train", "validation"),
+        actor_offset=job.split in ("train", "validation") and actor_offset_drawn(job, config.actor_offset),
     )
     return generate_clip(request)
+
+
+def actor_offset_drawn(job: Job, share: float) -> bool:
+    """Whether this job's clip has its person turned from the camera: a draw from the job's own seed, so the same
+    clips are turned whatever the order or the workers (``share`` 1.0: every clip, 0.0: none)."""
+    import numpy as np
+
+    return bool(np.random.default_rng([job.seed, 0xAC7]).random() < share)
 
 
 def worker_context():
@@ -120,9 +128,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument(
         "--actor-offset",
-        action="store_true",
-        help="the person of every wild train and validation clip acts turned up to 65 degrees from the camera, "
-        "filmed obliquely (a named variant of the bridge; prompts stay camera-aligned)",
+        type=float,
+        nargs="?",
+        const=1.0,
+        default=0.0,
+        metavar="SHARE",
+        help="the person of the wild train and validation clips (all, or this share of them) acts turned up to 65 "
+        "degrees from the camera, filmed obliquely (a named variant of the bridge; prompts stay camera-aligned)",
     )
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--resume", action="store_true", help="continue a killed build in --out")

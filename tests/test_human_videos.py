@@ -149,12 +149,22 @@ def test_actor_offset_applies_to_the_training_clips_and_a_resume_of_an_older_bui
     assert "actor_offset_deg" in bhv.make_clip(train, config).params
     assert "actor_offset_deg" not in bhv.make_clip(prompt, config).params
 
+    # a share turns that share of the clips, each by a draw from its own seed (the same clips on every build)
+    jobs = [Job(f"k{i}", "train", "Closing something", i, seed=i) for i in range(400)]
+    half = [bhv.actor_offset_drawn(j, 0.5) for j in jobs]
+    assert 0.4 < np.mean(half) < 0.6 and half == [bhv.actor_offset_drawn(j, 0.5) for j in jobs]
+    assert all(bhv.actor_offset_drawn(j, 1.0) for j in jobs) and not any(
+        bhv.actor_offset_drawn(j, 0.0) for j in jobs
+    )
+    with pytest.raises(ValueError, match="actor_offset"):
+        BuildConfig(actor_offset=1.5)
+
     old = BuildConfig(workspace_prompts=False).to_dict()
     del old["actor_offset"]
     (tmp_path / "build_config.json").write_text(json.dumps(old))
     bhv.prepare_out(tmp_path, BuildConfig(workspace_prompts=False), resume=True)  # same settings: no exit
     with pytest.raises(SystemExit, match="actor_offset"):
-        bhv.prepare_out(tmp_path, BuildConfig(workspace_prompts=False, actor_offset=True), resume=True)
+        bhv.prepare_out(tmp_path, BuildConfig(workspace_prompts=False, actor_offset=0.5), resume=True)
 
 
 @pytest.mark.parametrize("name", ["Closing something", "Moving something away from the camera"])

@@ -37,9 +37,10 @@ class BuildConfig:
     # render every clip without the hand and forearm (the agent-agnostic variant, lerobot_vip/agent_agnostic.py):
     # the same simulations and outcome checks, other pixels; for encoders of that named variant only
     agent_agnostic: bool = False
-    # the wild train and validation clips' person turned up to 65 degrees from the camera (ClipRequest.actor_offset,
-    # a named variant of the bridge); prompts stay as recorded: camera-aligned, SSv2's classes
-    actor_offset: bool = False
+    # the share of the wild train and validation clips whose person is turned up to 65 degrees from the camera
+    # (ClipRequest.actor_offset, a named variant of the bridge; True = 1.0, every clip); prompts stay as recorded:
+    # camera-aligned, SSv2's classes
+    actor_offset: float = 0.0
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.classes if c not in CLASS_SPECS]
@@ -51,6 +52,8 @@ class BuildConfig:
             raise ValueError(
                 f"workspace_variant={self.workspace_variant!r}: use a TableTop variant 1-4 or None"
             )
+        if not 0.0 <= float(self.actor_offset) <= 1.0:
+            raise ValueError(f"actor_offset={self.actor_offset!r}: a share of the training clips, 0..1")
         if self.num_frames < 2 or not 16 <= self.size <= 256:
             raise ValueError(f"num_frames={self.num_frames} (>= 2) / size={self.size} (16..256)")
 
