@@ -18,6 +18,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from dataset_builders.build_play_dataset import load_episode_outcomes
@@ -44,6 +45,31 @@ def play_base_rate(behaviour: str, task: str, variant: int, episodes: int) -> fl
     return float(np.mean(wins))
 
 
+def controls(policy: SavedPolicy, outcomes: dict, settings: dict, args: argparse.Namespace) -> dict:
+    """ViP (Random) and ViP (Oracle, k) per task, one draw of k library rows per episode, the episodes and draws
+    of the benchmark's control cells (``Benchmark.control_cells``: rng seeded by the training seed)."""
+    from eval.policy_ceiling import condition_rows
+
+    library = policy.retrieval.library
+    k = KnnK.parse(settings["knn_k"]).resolve(len(library))
+    n = args.episodes * args.prompts_per_task
+    out = {}
+    for condition in ("random", "oracle_k"):
+        out[condition] = {}
+        for task in args.tasks:
+            draws = condition_rows(
+                condition, task, outcomes[task], k, n, np.random.default_rng(args.controls_seed), "play"
+            )
+            wins = []
+            for i, rows in enumerate(draws):
+                conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows), settings)
+                seed = eval_seed(args.variant, TASKS.index(task)) + i
+                wins += policy.rollout(task, args.variant, 1, seed, conditioning)["successes"]
+            out[condition][task] = float(np.mean(wins))
+        print(f"{condition} (k = {k}, {n} episodes a task):", out[condition])
+    return {"k": k, "episodes": n, "success": out}
+
+
 def main(argv=None) -> None:
     from lerobot_vip.prompts import PromptSet
 
@@ -60,6 +86,14 @@ def main(argv=None) -> None:
     parser.add_argument("--episodes", type=int, default=SIZES["full"].episodes, help="per prompt")
     parser.add_argument("--k", default=None, help="override the checkpoint's knn_k ('90', '9%%')")
     parser.add_argument("--base-rate", action="store_true", help="also the library's play on the same seeds")
+    parser.add_argument(
+        "--controls",
+        action="store_true",
+        help="also ViP (Random) and ViP (Oracle, k) on the same seeds, drawn as the benchmark's control cells",
+    )
+    parser.add_argument(
+        "--controls-seed", type=int, default=0, help="the draws' seed (the benchmark: its training seed)"
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
 
@@ -112,6 +146,8 @@ def main(argv=None) -> None:
         result["base_rate"] = {"behaviour": behaviour, "episodes": n, "success": {
             t: play_base_rate(behaviour, t, args.variant, n) for t in args.tasks}}  # fmt: skip
         print(f"{behaviour} play on the same seeds ({n} episodes):", result["base_rate"]["success"])
+    if args.controls:
+        result["controls"] = controls(policy, outcomes, settings, args)
     if args.json:
         write_result(args.json, {**result, **provenance("scripts.prompted_success", argv)})
 
