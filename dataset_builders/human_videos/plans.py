@@ -100,8 +100,10 @@ class PlanContext:
 
     rng: np.random.Generator
     look: hand_mod.HandLook
-    away: np.ndarray  # (3,) unit, away from the camera
-    right: np.ndarray  # (3,) unit, image right
+    away: (
+        np.ndarray
+    )  # (3,) unit, away from the person: from the camera unless ClipRequest.actor_offset turns them
+    right: np.ndarray  # (3,) unit, the person's right (the image's right when they stand at the camera)
     center: np.ndarray  # (3,) centre of the action region
     extent: float  # size of the action region (m)
     wander: int  # how many free hand moves to add before the action
@@ -116,7 +118,8 @@ class PlanContext:
     def elbow(
         self, behind: np.ndarray | None = None, elevation: tuple[float, float] = (8.0, 40.0)
     ) -> np.ndarray:
-        """Unit wrist->elbow direction: towards the camera side (and ``behind`` the hand if given), rising.
+        """Unit wrist->elbow direction: towards the person's side (the camera's, unless the person is turned from it)
+        and ``behind`` the hand if given, rising.
 
         The arm leans to one side of the camera and rises less steeply than the line of sight, so it enters
         the frame from a lower corner instead of pointing into the lens.
