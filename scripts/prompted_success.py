@@ -18,11 +18,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from dataset_builders.build_play_dataset import load_episode_outcomes
-from eval.benchmark.runner import eval_seed
+from eval.benchmark.runner import control_success, eval_seed
 from eval.benchmark.sizes import SIZES
 from eval.policy_ceiling import library_outcomes
 from eval.provenance import provenance, write_result
@@ -46,26 +45,17 @@ def play_base_rate(behaviour: str, task: str, variant: int, episodes: int) -> fl
 
 
 def controls(policy: SavedPolicy, outcomes: dict, settings: dict, args: argparse.Namespace) -> dict:
-    """ViP (Random) and ViP (Oracle, k) per task, one draw of k library rows per episode, the episodes and draws
-    of the benchmark's control cells (``Benchmark.control_cells``: rng seeded by the training seed)."""
-    from eval.policy_ceiling import condition_rows
-
-    library = policy.retrieval.library
-    k = KnnK.parse(settings["knn_k"]).resolve(len(library))
+    """ViP (Random) and ViP (Oracle, k) per task on the same seeds, drawn as the benchmark's control cells
+    (``eval.benchmark.runner.control_success``, the draws seeded by ``--controls-seed``)."""
+    k = KnnK.parse(settings["knn_k"]).resolve(len(policy.retrieval.library))
     n = args.episodes * args.prompts_per_task
     out = {}
     for condition in ("random", "oracle_k"):
-        out[condition] = {}
-        for task in args.tasks:
-            draws = condition_rows(
-                condition, task, outcomes[task], k, n, np.random.default_rng(args.controls_seed), "play"
-            )
-            wins = []
-            for i, rows in enumerate(draws):
-                conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows), settings)
-                seed = eval_seed(args.variant, TASKS.index(task)) + i
-                wins += policy.rollout(task, args.variant, 1, seed, conditioning)["successes"]
-            out[condition][task] = float(np.mean(wins))
+        out[condition] = {
+            task: control_success(policy, condition, task, outcomes[task], k, n, args.variant,
+                                  eval_seed(args.variant, TASKS.index(task)), args.controls_seed, settings)
+            for task in args.tasks
+        }  # fmt: skip
         print(f"{condition} (k = {k}, {n} episodes a task):", out[condition])
     return {"k": k, "episodes": n, "success": out}
 

@@ -111,6 +111,22 @@ def eval_seed(variant: int, task_index: int) -> int:
     return EVAL_SEED + 100_000 * (variant - 1) + 1000 * task_index
 
 
+def control_success(
+    policy: SavedPolicy, condition: str, task: str, positives: np.ndarray, k: int, episodes: int, variant: int,
+    first_seed: int, draw_seed: int, settings: dict | None = None,
+) -> float:  # fmt: skip
+    """Success of a control ("random" / "oracle_k": k library rows drawn without retrieval), one conditioning
+    draw per episode (success varies a lot between draws), episode i on seed ``first_seed + i``; the draws come
+    from ``np.random.default_rng(draw_seed)`` (the benchmark: the training seed). Raises ConditionError when
+    the library cannot supply the draw."""
+    draws = condition_rows(condition, task, positives, k, episodes, np.random.default_rng(draw_seed), "play")
+    wins = []
+    for i, rows in enumerate(draws):
+        conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows), settings)
+        wins += policy.rollout(task, variant, 1, first_seed + i, conditioning)["successes"]
+    return float(np.mean(wins))
+
+
 class Benchmark:
     """Builds what the rows need under ``out`` and measures every cell of ``size`` not yet stored in
     ``record`` (default ``out``): the cells, the finished units and the media, small enough to commit, so a run
@@ -626,22 +642,14 @@ class Benchmark:
             def measure(task=task, t=t) -> dict:
                 base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k,
                         "library_size": len(library), "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
-                rng = np.random.default_rng(seed)
-                try:  # one conditioning draw per episode: success varies a lot between draws
-                    draws = condition_rows(
-                        condition, task, outcomes[task], k, self.size.unprompted_episodes, rng, "play"
-                    )
-                except (
-                    ConditionError
-                ) as err:  # e.g. too few positives in a small library: reported, not fatal
+                try:  # e.g. too few positives in a small library: reported, not fatal
+                    success = control_success(
+                        policy, condition, task, outcomes[task], k, self.size.unprompted_episodes,
+                        variant, eval_seed(variant, t), seed,
+                    )  # fmt: skip
+                except ConditionError as err:
                     return {**base, "success": None, "reason": str(err)}
-                wins = []
-                for i, rows in enumerate(draws):
-                    conditioning = policy.retrieval.conditioning_for_rows(torch.as_tensor(rows))
-                    wins += policy.rollout(task, variant, 1, eval_seed(variant, t) + i, conditioning)[
-                        "successes"
-                    ]
-                return {**base, "success": float(np.mean(wins))}
+                return {**base, "success": success}
 
             self._report(self.store.get_or_run(cell_id(row, variant, task, seed), measure))
 

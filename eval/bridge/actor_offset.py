@@ -145,9 +145,11 @@ def main(argv: list[str] | None = None) -> None:
     from eval.policy_ceiling import library_outcomes
     from lerobot_vip.encoders.base import load_video_encoder
 
-    encoders = [
-        (name, load_video_encoder(path / "vip")) for name, path in parse_pairs(args.encoders, "--encoders")
-    ]
+    pairs = parse_pairs(args.encoders, "--encoders")
+    bad = [name for name, _ in pairs if name.count(":") != 1 or not name.split(":")[1].isdigit()]
+    if bad:
+        sys.exit(f"--encoders {bad}: name each encoder SETTING:SEED (e.g. paper:0=outputs/.../encoders)")
+    encoders = [(name, load_video_encoder(path / "vip")) for name, path in pairs]
     num_frames = {e.config.num_frames for _, e in encoders}
     if len(num_frames) != 1:
         sys.exit(f"The encoders sample different frame counts {num_frames}: compare encoders of one recipe.")
