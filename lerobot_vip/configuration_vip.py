@@ -96,7 +96,8 @@ class ViPConfig(PreTrainedConfig):
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
         value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
-            of the k values nearest their value-space medoid) (key/value design).
+            of the k values nearest their value-space medoid) or "code_mean" (each value encoded by g_psi, the
+            k codes averaged) (key/value design).
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
         value_smoothing: training on means of values (key/value design): the probability that a training
@@ -104,6 +105,10 @@ class ViPConfig(PreTrainedConfig):
             in value space (itself included; k = knn_k on the library). Retrieval hands the policy the mean of k
             values; trained on single values only, the policy meets means for the first time at test. Label-free:
             v^r is the robot's own trajectory.
+        ema_decay: an exponential moving average of the weights (Polyak averaging, as diffusion policies keep):
+            0 turns it off; with beta = ema_decay > 0 every training step sets theta_ema <- beta_t theta_ema +
+            (1 - beta_t) theta, beta_t = min(beta, (1 + t) / (10 + t)) (the usual warm-up), and inference runs
+            theta_ema. The learning rate is constant, so the last iterate carries the noise of its last steps.
     """
 
     # Inputs / outputs
@@ -158,6 +163,7 @@ class ViPConfig(PreTrainedConfig):
     value_aggregate: str = "mean"
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
+    ema_decay: float = 0.0
 
     # Training presets
     optimizer_lr: float = 3e-4
@@ -218,6 +224,10 @@ class ViPConfig(PreTrainedConfig):
         if self.value_points < 2 or self.value_dim < 1:
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
+            )
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(
+                f"ViPConfig.ema_decay must be in [0, 1) (0 = no moving average of the weights), got {self.ema_decay}."
             )
         if self.image_shift < 0:
             raise ValueError(f"ViPConfig.image_shift must be >= 0 pixels, got {self.image_shift}.")

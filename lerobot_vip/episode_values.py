@@ -23,6 +23,10 @@ At inference the prompt retrieves the top-k episodes by key; the values of those
     "mode":   the mean of the half of the k values nearest their value-space medoid: when the retrieved
               plans fall into two groups (say, the same push made in the second or the third play segment),
               the plan of the larger group instead of the blur between the two.
+    "code_mean": the mean taken after g_psi instead of before, mean_i g_psi(v_i): the k values are handed over
+              as they are, concatenated (k * V,), and the policy encodes each and averages the codes (one
+              episode's code is what training conditions on; g_psi of a mean of k disagreeing trajectories is
+              the code of a path no episode took).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ import numpy as np
 import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
-VALUE_AGGREGATES = ("medoid", "mean", "mode")
+VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
 DESIGNS = ("paper", "key_value")
 
 
@@ -110,11 +114,14 @@ def mode_rows(values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
 
 
 def aggregate_values(values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str) -> torch.Tensor:
-    """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,)."""
+    """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,), or (k * V,) for
+    "code_mean" (the k values concatenated in row order, which the policy encodes and averages)."""
     if how == "medoid":
         return values[medoid_row(keys, rows)].clone()
     if how == "mean":
         return values.index_select(0, rows).mean(0)
     if how == "mode":
         return values.index_select(0, mode_rows(values, rows)).mean(0)
+    if how == "code_mean":
+        return values.index_select(0, rows).flatten()
     raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")

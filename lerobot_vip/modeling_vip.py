@@ -18,6 +18,7 @@ prompt into the same key, so the policy never sees a human embedding.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import deque
 
@@ -45,6 +46,10 @@ class ViPPolicy(PreTrainedPolicy):
         config.read_clock_from_dataset(dataset_meta)
         self.config = config
         self.model = ViPModel(config)
+        # theta_ema (ViPConfig.ema_decay): a frozen copy that follows the trained weights; inference runs it
+        self.ema_model = copy.deepcopy(self.model).requires_grad_(False) if config.ema_decay > 0 else None
+        if self.ema_model is not None:
+            self.register_buffer("ema_updates", torch.zeros((), dtype=torch.long))
         self._encoder_for_bundle = (
             None  # f_theta, loaded once for the checkpoint's copy (checkpoint_encoder.py)
         )
@@ -89,7 +94,24 @@ class ViPPolicy(PreTrainedPolicy):
             )
 
     def get_optim_params(self) -> dict:
-        return self.parameters()
+        return self.model.parameters()
+
+    @property
+    def acting_model(self) -> ViPModel:
+        """The network inference runs: theta_ema when ema_decay > 0, else the trained weights theta."""
+        return self.ema_model if self.ema_model is not None else self.model
+
+    @torch.no_grad()
+    def _update_ema(self) -> None:
+        """theta_ema <- beta_t theta_ema + (1 - beta_t) theta (ViPConfig.ema_decay). Called by every training
+        forward, i.e. before that step's optimiser update: theta_ema trails theta by one step."""
+        t = int(self.ema_updates)
+        beta = min(self.config.ema_decay, (1 + t) / (10 + t))
+        for ema, trained in zip(self.ema_model.parameters(), self.model.parameters(), strict=True):
+            ema.lerp_(trained, 1.0 - beta)
+        for ema, trained in zip(self.ema_model.buffers(), self.model.buffers(), strict=True):
+            ema.copy_(trained)
+        self.ema_updates += 1
 
     def reset(self) -> None:
         """Call at every environment reset: drops queued actions."""
@@ -101,7 +123,7 @@ class ViPPolicy(PreTrainedPolicy):
         """(B, chunk_size, A) actions: the mean of the most probable Gaussian (the only one when
         action_components = 1), or a sample of the mixture if ``sample_actions``."""
         self.eval()
-        mean, log_std, logits = self.model(batch)  # (B, chunk, M, A) x 2, (B, chunk, M)
+        mean, log_std, logits = self.acting_model(batch)  # (B, chunk, M, A) x 2, (B, chunk, M)
         if self.config.sample_actions:
             component = torch.distributions.Categorical(logits=logits).sample()  # (B, chunk)
             mean, log_std = pick_component(mean, component), pick_component(log_std, component)
@@ -125,6 +147,8 @@ class ViPPolicy(PreTrainedPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Negative log-likelihood of the dataset's action chunk under pi(. | s, e); padded steps are masked."""
+        if self.ema_model is not None and self.training and torch.is_grad_enabled():
+            self._update_ema()
         mean, log_std, logits = self.model(batch)  # (B, chunk, M, A) x 2, (B, chunk, M)
         target = batch[ACTION]
         if target.ndim == 2:  # chunk_size == 1 and no time axis
@@ -277,12 +301,15 @@ class ViPModel(nn.Module):
                 "through its saved preprocessor, which writes the retrieved episodes' value."
             )
         value = self._last_step(batch[OBS_EPISODE_VALUE])
-        if value.shape[-1] != self.value_encoder.in_dim:
+        v = self.value_encoder.in_dim
+        if value.shape[-1] % v != 0:
             raise ValueError(
                 f"'{OBS_EPISODE_VALUE}' has dimension {value.shape[-1]} but this policy was trained on "
-                f"{self.value_encoder.in_dim}-d values (value_points x the size of value_key)."
+                f"{v}-d values (value_points x the size of value_key), or k of them concatenated (code_mean)."
             )
-        return self.value_encoder(value)
+        # (B, k * V) from the code_mean aggregate: k values, each encoded, the codes averaged; k = 1 otherwise
+        codes = self.value_encoder(value.reshape(value.shape[0], -1, v))  # (B, k, value_dim)
+        return codes.mean(1)
 
     def _embedding(self, batch: dict[str, Tensor]) -> Tensor:
         """e^r (B, D) of the paper's design."""

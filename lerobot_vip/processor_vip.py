@@ -114,7 +114,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
             take their settings from the config they are given instead.
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
-        value_aggregate: "medoid", "mean" or "mode" (``episode_values.VALUE_AGGREGATES``), key/value design only.
+        value_aggregate: "medoid", "mean", "mode" or "code_mean" (``episode_values.VALUE_AGGREGATES``), key/value
+            design only.
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced

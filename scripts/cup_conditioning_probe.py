@@ -142,6 +142,8 @@ def followup(args: argparse.Namespace) -> None:
             )
             print(f"  {name:<24} |value| {norm:4.2f} (one value: {target:4.2f})  mean {100 * s['success']:5.1f}  "
                   f"rescaled {100 * rescaled:5.1f}", flush=True)  # fmt: skip
+    elif args.followup == "code_mean":
+        out = code_mean_followup(saved, sets, success)
     else:
         library = retrieval.library
         keys, values = library._search_keys(), library.values
@@ -170,6 +172,42 @@ def followup(args: argparse.Namespace) -> None:
                                 "eval_seeds": f"{seed0}..{seed0 + args.episodes - 1}", "results": out})  # fmt: skip
 
 
+def renormalised(code: torch.Tensor, layer_norm: torch.nn.LayerNorm) -> torch.Tensor:
+    """A mean of LayerNorm outputs (value_dim,) put back on the LayerNorm's own shell: undo its affine map,
+    standardise over the dimensions, redo it (one episode's code has exactly this form; the mean of k is shorter)."""
+    u = (code - layer_norm.bias) / layer_norm.weight
+    u = (u - u.mean()) / u.std(unbiased=False).clamp_min(1e-6)
+    return u * layer_norm.weight + layer_norm.bias
+
+
+def code_mean_followup(saved: SavedPolicy, sets: dict, success) -> list[dict]:
+    """Each oracle, random and prompted k = 3% set aggregated after g_psi instead of before: the policy handed
+    mean_i g_psi(v_i) (and that mean renormalised) in place of g_psi(mean_i v_i)."""
+    model = saved.policy.acting_model
+    values = saved.retrieval.library.values
+    original = model._value_code
+    out = []
+    for name, s in sets.items():
+        if not (name.startswith(("oracle", "random")) or "k=3%" in name):
+            continue
+        with torch.no_grad():
+            codes = model.value_encoder(values[torch.as_tensor(s["rows"])].float())
+            fixed = {
+                "code_mean": codes.mean(0),
+                "code_mean_renormalised": renormalised(codes.mean(0), model.value_encoder.net[-1]),
+            }
+        row = {"set": name, "success_value_mean": s["success"]}
+        conditioning = saved.retrieval.conditioning_for_rows(torch.as_tensor(s["rows"]))
+        for label, code in fixed.items():
+            model._value_code = lambda batch, code=code: code.expand(batch["observation.state"].shape[0], -1)
+            row[label] = success(conditioning)
+        model._value_code = original
+        out.append(row)
+        print(f"  {name:<24} value mean {100 * s['success']:5.1f}  code mean {100 * row['code_mean']:5.1f}  "
+              f"renormalised {100 * row['code_mean_renormalised']:5.1f}", flush=True)  # fmt: skip
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", type=Path, required=True)
@@ -183,7 +221,9 @@ def main() -> None:
     parser.add_argument("--oracle-k", nargs="+", type=int, default=[10, 30], help="k of the positives' draws")
     parser.add_argument("--draws", type=int, default=4, help="draws per oracle k and of random sets")
     parser.add_argument("--json", type=Path, default=None)
-    parser.add_argument("--followup", choices=("interpolate", "rescale", "coherent"), default=None)
+    parser.add_argument(
+        "--followup", choices=("interpolate", "rescale", "coherent", "code_mean"), default=None
+    )
     parser.add_argument(
         "--pair", nargs=2, default=("wild p1 k=3%", "wild p1 k=5%"), help="interpolate: sets A B"
     )

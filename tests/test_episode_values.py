@@ -32,6 +32,10 @@ def test_medoid_is_the_retrieved_episode_nearest_the_mean_key():
     torch.testing.assert_close(
         aggregate_values(values, keys, torch.tensor([0, 2]), "mean"), values[[0, 2]].mean(0)
     )
+    code_mean = aggregate_values(
+        values, keys, torch.tensor([2, 0]), "code_mean"
+    )  # the k values, in row order
+    torch.testing.assert_close(code_mean, torch.cat([values[2], values[0]]))
     with pytest.raises(ValueError, match="value_aggregate='max'"):
         aggregate_values(values, keys, torch.tensor([0]), "max")
 

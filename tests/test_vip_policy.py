@@ -7,7 +7,7 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 
 from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING, ViPConfig
-from lerobot_vip.modeling_vip import ViPPolicy, gaussian_nll, mixture_nll
+from lerobot_vip.modeling_vip import ViPPolicy, gaussian_nll, mixture_nll, pick_component
 
 D, S, A, H = 8, 4, 3, 24
 
@@ -173,6 +173,46 @@ def test_save_load_round_trip_is_exact(tmp_path, use_images, chunk_size, compone
     assert torch.equal(policy.predict_action_chunk(obs), loaded.predict_action_chunk(obs))
 
 
+def test_ema_weights_trail_the_trained_weights_and_are_what_acts_and_what_is_saved(tmp_path):
+    torch.manual_seed(2)
+    policy = ViPPolicy(make_config(use_images=False, ema_decay=0.9))
+    optimizer = torch.optim.SGD(policy.get_optim_params(), lr=0.5)
+    assert {id(p) for g in optimizer.param_groups for p in g["params"]} == {
+        id(p) for p in policy.model.parameters()
+    }
+    first = next(policy.model.parameters())
+    history = [first.detach().clone()]
+    policy.train()
+    for step in range(4):
+        loss, _ = policy.forward(make_batch(use_images=False, seed=step))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        history.append(first.detach().clone())
+    # theta_ema by hand: updated before each step's optimiser update, from the weights of that step
+    expected = history[0].clone()
+    for t in range(4):
+        beta = min(0.9, (1 + t) / (10 + t))
+        expected = beta * expected + (1 - beta) * history[t]
+    torch.testing.assert_close(next(policy.ema_model.parameters()), expected)
+    assert int(policy.ema_updates) == 4 and policy.acting_model is policy.ema_model
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+
+    def greedy(model):  # what predict_action_chunk executes, from one network
+        with torch.no_grad():
+            mean, _, logits = model(obs)
+        return pick_component(mean, logits.argmax(-1))
+
+    torch.testing.assert_close(policy.predict_action_chunk(obs), greedy(policy.ema_model))
+    assert not torch.allclose(greedy(policy.ema_model), greedy(policy.model))
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = ViPPolicy.from_pretrained(tmp_path / "ckpt")
+    torch.testing.assert_close(loaded.predict_action_chunk(obs), policy.predict_action_chunk(obs))
+    assert ViPPolicy(make_config(use_images=False)).ema_model is None  # off by default
+    with pytest.raises(ValueError, match="ema_decay must be in"):
+        make_config(use_images=False, ema_decay=1.0)
+
+
 def test_missing_embedding_feature_says_how_to_embed():
     config = make_config()
     del config.input_features[OBS_VIDEO_EMBEDDING]
@@ -250,6 +290,20 @@ def test_key_value_policy_is_conditioned_on_the_value_not_the_embedding():
     assert not torch.allclose(a1, policy.predict_action_chunk({**obs, "observation.episode_value": -value}))
     with pytest.raises(ValueError, match="trained on 12-d values"):
         policy.predict_action_chunk({**obs, "observation.episode_value": torch.zeros(2, 5)})
+
+
+def test_code_mean_value_is_k_values_each_encoded_and_the_codes_averaged():
+    policy = ViPPolicy(make_config(use_images=False, design="key_value", value_points=3))
+    model = policy.model
+    values = torch.randn(2, 4, 3 * S)  # (B, k, V): k = 4 retrieved values per sample
+    with torch.no_grad():
+        by_set = model._value_code({"observation.episode_value": values.flatten(1)})  # (B, k * V)
+        expected = torch.stack([model.value_encoder(values[i]).mean(0) for i in range(2)])
+        one = model._value_code({"observation.episode_value": values[:, 0]})  # (B, V): one value, as trained
+    torch.testing.assert_close(by_set, expected)
+    torch.testing.assert_close(one, model.value_encoder(values[:, 0]))
+    # the mean after g_psi is not g_psi of the mean (g_psi is not linear)
+    assert not torch.allclose(by_set, model.value_encoder(values.mean(1)), atol=1e-3)
 
 
 def test_key_value_value_key_must_be_a_dataset_feature():
