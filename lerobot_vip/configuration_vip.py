@@ -22,7 +22,7 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
-from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES
+from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES, VALUE_SMOOTHING_SPACES
 from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
@@ -105,6 +105,13 @@ class ViPConfig(PreTrainedConfig):
             in value space (itself included; k = knn_k on the library). Retrieval hands the policy the mean of k
             values; trained on single values only, the policy meets means for the first time at test. Label-free:
             v^r is the robot's own trajectory.
+        value_smoothing_space: where value_smoothing finds an episode's k neighbours: "value" (the default: the
+            standardised trajectories themselves) or "scene_change" (a named variant: the episodes whose recorded
+            object poses changed most alike, ``observation.environment_state`` at the last frame minus the first,
+            in its own units; a mean of such neighbours is what retrieval at precision 1 hands over. No task
+            label, but it reads the simulator's object poses, which a real robot would need an object tracker for).
+        scene_change_dims: which dimensions of ``observation.environment_state`` the scene change compares (empty:
+            all); TableTop: (0, 1, 2, 7, 8), the mug's position, the drawer and the faucet, not the mug's quaternion.
         ema_decay: an exponential moving average of the weights (Polyak averaging, as diffusion policies keep):
             0 turns it off; with beta = ema_decay > 0 every training step sets theta_ema <- beta_t theta_ema +
             (1 - beta_t) theta, beta_t = min(beta, (1 + t) / (10 + t)) (the usual warm-up), and inference runs
@@ -163,6 +170,8 @@ class ViPConfig(PreTrainedConfig):
     value_aggregate: str = "mean"
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
+    value_smoothing_space: str = "value"
+    scene_change_dims: tuple[int, ...] = ()
     ema_decay: float = 0.0
 
     # Training presets
@@ -224,6 +233,11 @@ class ViPConfig(PreTrainedConfig):
         if self.value_points < 2 or self.value_dim < 1:
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
+            )
+        if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
+            raise ValueError(
+                f"ViPConfig.value_smoothing_space={self.value_smoothing_space!r} is not supported; choose one of "
+                f"{VALUE_SMOOTHING_SPACES}."
             )
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(

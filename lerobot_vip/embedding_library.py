@@ -234,16 +234,25 @@ class EmbeddingLibrary:
             [self.translate(self.embeddings[i : i + batch_size], k) for i in range(0, len(self), batch_size)]
         )
 
-    def value_neighbourhood_means(self, k: int, batch_size: int = 1024) -> torch.Tensor:
+    def value_neighbourhood_means(
+        self, k: int, batch_size: int = 1024, space: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """(N, V): row i = the mean of the values of the k entries whose values are nearest entry i's (Euclidean
-        on the standardised values, itself included): a mean of k values of episodes that moved alike. Distances
-        in batches of rows, as ``neighbourhood_means`` (a (batch, N) block at a time, not N x N)."""
+        on the standardised values, itself included): a mean of k values of episodes that moved alike; with
+        ``space`` (N, F) in row order the neighbours are the nearest in that space instead (e.g. what the episodes
+        did to the scene). Distances in batches of rows, as ``neighbourhood_means`` (a (batch, N) block at a
+        time, not N x N)."""
         if self.values is None:
             raise ValueError("value_neighbourhood_means needs a library with values (the key/value design).")
         values = self.values.float()
+        points = values if space is None else space.float()
+        if len(points) != len(values):
+            raise ValueError(
+                f"The neighbourhood space has {len(points)} rows for a library of {len(values)}."
+            )
         means = []
         for i in range(0, len(values), batch_size):
-            nearest = torch.cdist(values[i : i + batch_size], values).topk(k, dim=1, largest=False).indices
+            nearest = torch.cdist(points[i : i + batch_size], points).topk(k, dim=1, largest=False).indices
             means.append(values[nearest].mean(dim=1))  # (batch, V)
         return torch.cat(means).to(self.values.dtype)
 

@@ -39,6 +39,7 @@ import torch
 OBS_EPISODE_VALUE = "observation.episode_value"
 VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
 DESIGNS = ("paper", "key_value")
+VALUE_SMOOTHING_SPACES = ("value", "scene_change")
 
 
 def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
@@ -85,6 +86,24 @@ def episode_trajectories_from_dataset_root(
         resample_trajectory(states[a:b], points).reshape(-1) for a, b in zip(starts, bounds, strict=True)
     ]
     return torch.from_numpy(ids.astype(np.int64)), torch.from_numpy(np.stack(values))
+
+
+def scene_changes_from_dataset_root(
+    root: str | Path, dims: tuple[int, ...] = (), key: str = "observation.environment_state"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """What each episode did to the scene, for value_smoothing_space="scene_change": episode_index (N,) and the
+    change of the recorded object poses, last frame minus first, in their own units (m, rad), (N, E) or
+    (N, len(dims)) for the chosen ``dims`` of ``key``."""
+    episodes, ends = episode_trajectories_from_dataset_root(root, 2, key)  # (N, 2 * E): first and last frame
+    first, last = ends.reshape(len(ends), 2, -1).unbind(1)
+    changes = last - first
+    if dims:
+        if max(dims) >= changes.shape[1] or min(dims) < 0:
+            raise ValueError(
+                f"scene_change_dims {list(dims)} do not index the {changes.shape[1]} values of '{key}'."
+            )
+        changes = changes[:, list(dims)]
+    return episodes, changes
 
 
 def standardise(values: torch.Tensor, eps: float = 1e-6) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -46,7 +46,9 @@ from lerobot_vip.episode_values import (
     DESIGNS,
     OBS_EPISODE_VALUE,
     VALUE_AGGREGATES,
+    VALUE_SMOOTHING_SPACES,
     episode_trajectories_from_dataset_root,
+    scene_changes_from_dataset_root,
     standardise,
 )
 from lerobot_vip.knn_index import FaissIndex
@@ -120,6 +122,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced
             by the mean of its episode's k nearest library values (Euclidean on the standardised values).
+        value_smoothing_space: "value" or "scene_change" (the neighbours by ``scene_changes``; ViPConfig).
+        scene_changes: (N, E) object-pose changes in library row order, training only (not saved).
         library: D^e (and the values), built from the training dataset; saved as the step's state.
     """
 
@@ -137,7 +141,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
     value_aggregate: str = "medoid"
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
+    value_smoothing_space: str = "value"
     library: EmbeddingLibrary | None = field(default=None, repr=False)
+    scene_changes: torch.Tensor | None = field(default=None, repr=False)
     # (N, R) backbone features f^b(x^r_i) in library row order, for similarity="dvd", and the fingerprint of the
     # feature encoder that computed them (VideoEncoder.fingerprint)
     dvd_features: torch.Tensor | None = field(default=None, repr=False)
@@ -165,6 +171,11 @@ class ViPPromptRetrievalStep(ProcessorStep):
         if self.value_aggregate not in VALUE_AGGREGATES:
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_aggregate={self.value_aggregate!r}: choose one of {VALUE_AGGREGATES}."
+            )
+        if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
+            raise ValueError(
+                f"ViPPromptRetrievalStep.value_smoothing_space={self.value_smoothing_space!r}: choose one of "
+                f"{VALUE_SMOOTHING_SPACES}."
             )
         if self.library is not None:
             self._check_library_dim(self.library)
@@ -310,7 +321,13 @@ class ViPPromptRetrievalStep(ProcessorStep):
         if self.value_smoothing > 0:  # training on means of values, as retrieval hands them over
             if self._value_neighbourhood_means is None:
                 k = KnnK.parse(self.knn_k).resolve(len(library))
-                self._value_neighbourhood_means = library.value_neighbourhood_means(k)
+                if self.value_smoothing_space == "scene_change" and self.scene_changes is None:
+                    raise ValueError(
+                        "value_smoothing_space='scene_change' needs the training dataset's scene changes: build the "
+                        "preprocessor with make_vip_pre_post_processors and the dataset's metadata."
+                    )
+                space = self.scene_changes if self.value_smoothing_space == "scene_change" else None
+                self._value_neighbourhood_means = library.value_neighbourhood_means(k, space=space)
             smoothed = self._value_neighbourhood_means.index_select(0, rows)
             replace = torch.rand(len(rows)) < self.value_smoothing  # (B,)
             values = torch.where(replace[:, None], smoothed, values)
@@ -337,6 +354,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "value_aggregate": self.value_aggregate,
             "knn_smoothing": self.knn_smoothing,
             "value_smoothing": self.value_smoothing,
+            "value_smoothing_space": self.value_smoothing_space,
         }
 
     def state_dict(self) -> dict[str, torch.Tensor]:
@@ -601,6 +619,7 @@ def make_vip_pre_post_processors(
         dataset_meta if dataset_meta is not None else getattr(config, "_runtime_dataset_meta", None)
     )
     library, dvd_features, dvd_features_encoder, library_encoder = None, None, None, None
+    scene_changes = None  # (N, E), training only, value_smoothing_space="scene_change"
     if dataset_meta is not None:
         value_points = config.value_points if config.design == "key_value" else None
         library = build_library_from_dataset_meta(
@@ -615,6 +634,14 @@ def make_vip_pre_post_processors(
         if config.dvd_path:
             dvd_features, dvd_features_encoder = dvd_library_features(dataset_meta, config.dvd_path, library)
         library_encoder = library_encoder_fingerprint(dataset_meta, config.encoder_path)
+        if config.value_smoothing > 0 and config.value_smoothing_space == "scene_change":
+            episodes, scene_changes = scene_changes_from_dataset_root(
+                dataset_meta.root, tuple(config.scene_change_dims)
+            )
+            if not torch.equal(episodes, library.episode_index):
+                raise ValueError(
+                    f"The dataset at '{dataset_meta.root}' has object states for other episodes than its embeddings."
+                )
     retrieval = ViPPromptRetrievalStep(
         embedding_dim=config.embedding_dim,
         knn_k=config.knn_k,
@@ -629,6 +656,8 @@ def make_vip_pre_post_processors(
         value_aggregate=config.value_aggregate,
         knn_smoothing=config.knn_smoothing,
         value_smoothing=config.value_smoothing,
+        value_smoothing_space=config.value_smoothing_space,
+        scene_changes=scene_changes,
         library=library,
         dvd_features=dvd_features,
         dvd_features_encoder=dvd_features_encoder,

@@ -83,3 +83,23 @@ def test_standardise_gives_zero_mean_unit_std():
     torch.testing.assert_close(z.mean(0), torch.zeros(4), atol=1e-5, rtol=0)
     torch.testing.assert_close(z.std(0), torch.ones(4), atol=1e-5, rtol=0)
     torch.testing.assert_close(z * std + mean, values)
+
+
+def test_scene_changes_are_each_episodes_last_minus_first_object_state(tiny_dataset):
+    import pyarrow.parquet as pq
+
+    from lerobot_vip.episode_values import scene_changes_from_dataset_root
+
+    root = tiny_dataset.root
+    table = pq.read_table(sorted(root.glob("data/*/*.parquet"))[0]).to_pandas()
+    episodes, changes = scene_changes_from_dataset_root(root)
+    assert changes.shape == (len(episodes), 3)
+    for row, episode in enumerate(episodes.tolist()):
+        states = np.stack(
+            table[table.episode_index == episode].sort_values("frame_index")["observation.environment_state"]
+        )
+        np.testing.assert_allclose(changes[row].numpy(), states[-1] - states[0], rtol=1e-5, atol=1e-6)
+    _, chosen = scene_changes_from_dataset_root(root, dims=(2, 0))
+    torch.testing.assert_close(chosen, changes[:, [2, 0]])
+    with pytest.raises(ValueError, match=r"scene_change_dims \[5\] do not index the 3 values"):
+        scene_changes_from_dataset_root(root, dims=(5,))

@@ -344,6 +344,18 @@ def test_value_smoothing_trains_on_means_of_values_of_episodes_that_moved_alike(
     torch.testing.assert_close(kept[TransitionKey.OBSERVATION][OBS_EPISODE_VALUE], values[[0, 2, 4]])
     with pytest.raises(ValueError, match="value_smoothing must be a probability"):
         make_step(kv_library, encoder_dir, design="key_value", value_smoothing=-0.1)
+    # scene_change: the neighbours by what the episodes did to the scene, the values still averaged
+    scene = torch.tensor([0.0, 50.0, 20.0, 21.0, 0.5] + [1000.0 * i for i in range(1, len(library) - 4)])
+    by_scene = make_step(kv_library, encoder_dir, design="key_value", value_smoothing=1.0,
+                         value_smoothing_space="scene_change", scene_changes=scene[: len(library), None])  # fmt: skip
+    torch.testing.assert_close(
+        by_scene(batch)[TransitionKey.OBSERVATION][OBS_EPISODE_VALUE][:, 0], torch.tensor([15.0, 11.0, 15.0])
+    )  # rows 0 and 4 changed the scene alike: (0 + 30) / 2; rows 2 and 3: (10 + 12) / 2
+    with pytest.raises(ValueError, match="needs the training dataset's scene changes"):
+        make_step(kv_library, encoder_dir, design="key_value", value_smoothing=1.0,
+                  value_smoothing_space="scene_change")(batch)  # fmt: skip
+    with pytest.raises(ValueError, match="value_smoothing_space='outcome'"):
+        make_step(kv_library, encoder_dir, design="key_value", value_smoothing_space="outcome")
 
 
 @pytest.mark.parametrize("aggregate", ["mean", "medoid"])
