@@ -29,6 +29,8 @@ Follow-ups on the same checkpoint and seeds, reading the main run's ``--json`` (
   mean norm of one library value (the mean of k standardised values is shorter than any one of them);
 - ``coherent``: for ``--anchors`` positives, the k positives nearest it by key (cosine of f_theta) and by value (L2),
   against k random positives: is a coherent set of positives what the oracle lacks?
+- ``code_mean``: each oracle, random and prompted k = 3% set with its values averaged after g_psi (the ``code_mean``
+  aggregate) and that mean renormalised onto the LayerNorm's shell.
 """
 
 from __future__ import annotations
@@ -182,25 +184,25 @@ def renormalised(code: torch.Tensor, layer_norm: torch.nn.LayerNorm) -> torch.Te
 
 def code_mean_followup(saved: SavedPolicy, sets: dict, success) -> list[dict]:
     """Each oracle, random and prompted k = 3% set aggregated after g_psi instead of before: the policy handed
-    mean_i g_psi(v_i) (and that mean renormalised) in place of g_psi(mean_i v_i)."""
+    mean_i g_psi(v_i) (the ``code_mean`` aggregate) in place of g_psi(mean_i v_i), and that mean renormalised
+    (the trunk handed the code directly)."""
     model = saved.policy.acting_model
     values = saved.retrieval.library.values
+    by_codes = {**saved.retrieval.settings(), "value_aggregate": "code_mean"}
     original = model._value_code
     out = []
     for name, s in sets.items():
         if not (name.startswith(("oracle", "random")) or "k=3%" in name):
             continue
-        with torch.no_grad():
-            codes = model.value_encoder(values[torch.as_tensor(s["rows"])].float())
-            fixed = {
-                "code_mean": codes.mean(0),
-                "code_mean_renormalised": renormalised(codes.mean(0), model.value_encoder.net[-1]),
-            }
+        rows = torch.as_tensor(s["rows"])
         row = {"set": name, "success_value_mean": s["success"]}
-        conditioning = saved.retrieval.conditioning_for_rows(torch.as_tensor(s["rows"]))
-        for label, code in fixed.items():
-            model._value_code = lambda batch, code=code: code.expand(batch["observation.state"].shape[0], -1)
-            row[label] = success(conditioning)
+        row["code_mean"] = success(saved.retrieval.conditioning_for_rows(rows, by_codes))
+        with torch.no_grad():
+            code = renormalised(
+                model.value_encoder(values[rows].float()).mean(0), model.value_encoder.net[-1]
+            )
+        model._value_code = lambda batch, code=code: code.expand(batch["observation.state"].shape[0], -1)
+        row["code_mean_renormalised"] = success(saved.retrieval.conditioning_for_rows(rows))
         model._value_code = original
         out.append(row)
         print(f"  {name:<24} value mean {100 * s['success']:5.1f}  code mean {100 * row['code_mean']:5.1f}  "
