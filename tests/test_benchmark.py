@@ -358,6 +358,17 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     # each invocation names its machine, CPU model included (weights may differ between CPU models)
     assert all(i["machine"] == machine() and "cores (" in i["machine"] for i in again["invocations"])
 
+    # a machine that takes over a unit left unfinished (one ACT cell to go): only what that cell needs is built;
+    # the vip checkpoint, whose cells are all in the record, is not trained again
+    (record / "units" / "s0_v1.json").unlink()
+    (record / "cells" / "act_play" / "v1" / "s0" / f"{size.tasks[0]}.json").unlink()
+    takeover = tmp_path / "takeover_machine"
+    run_benchmark(size, takeover, rows, argv=[], record=record)
+    assert (takeover / "s0" / "v1" / "train_act_play").exists() and (record / "units" / "s0_v1.json").exists()
+    assert not (takeover / "s0" / "v1" / "train_vip").exists()
+    unit_again = json.loads((record / "units" / "s0_v1.json").read_text())
+    assert sorted(unit_again["cells"]) == sorted(unit["cells"])  # the cells skipped still belong to the unit
+
 
 def test_a_run_keeps_the_datasets_cache_in_its_own_folder_unless_the_user_chose_one(tmp_path, monkeypatch):
     monkeypatch.delenv("HF_DATASETS_CACHE", raising=False)

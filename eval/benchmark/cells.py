@@ -11,7 +11,8 @@ A unit is every cell of one (training seed, variant). When a unit has run to its
 lists its cells and the rows it measured; a rerun skips a unit whose listed cells are all stored and whose rows
 cover the rows wanted now, without building any of its artifacts. That is what carries a long run across machines:
 the record (this folder) is small enough to commit, the artifacts (play data, checkpoints) are rebuilt for the
-units still to do only.
+units still to do only, and within an unfinished unit only for the cells still to measure: a training (or a
+library) whose cells are all stored is not made again (``CellStore.stored``).
 """
 
 from __future__ import annotations

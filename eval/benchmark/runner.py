@@ -101,6 +101,15 @@ AGENT_AGNOSTIC = "agent_agnostic"  # the named variant's artifacts carry this su
 AGENT_AGNOSTIC_ROWS = ("vip_agent_agnostic", "vip_agent_agnostic_workspace_clips")
 
 
+def recipe_design(vip_args: tuple[str, ...]) -> str:
+    """The ViP design a training with ``vip_args`` gets: the last ``--policy.design=`` there, else ViPConfig's
+    default."""
+    from lerobot_vip.configuration_vip import ViPConfig
+
+    designs = [a.split("=", 1)[1] for a in vip_args if a.startswith("--policy.design=")]
+    return designs[-1] if designs else ViPConfig.design
+
+
 def unit_name(seed: int, variant: int) -> str:
     """A (training seed, variant) unit of the run: ``s0_v1``."""
     return f"s{seed}_v{variant}"
@@ -228,6 +237,46 @@ class Benchmark:
                 )
         return self.store.all_cells()
 
+    def vip_checkpoint_measured(
+        self, variant: int, seed: int, prompts: dict[str, Path], agent_agnostic: tuple[Path, dict] | None,
+        encoders_wc: dict[str, Path] | None, design: str,
+    ) -> bool:  # fmt: skip
+        """Whether every cell and GIF that ``variant_seed`` measures on the vip checkpoint (and on its re-keyed
+        copies) is stored, so a unit resumed on a machine without its artifacts need not train it again. The
+        same rows, tiers and tasks as the measuring code below; the cells count as seen for the unit."""
+        size, cells = self.size, [cell_id("separability_vip", variant, "all", seed)]
+        for row in ("vip", "vip_dvd"):
+            if self.wants(row):
+                cells += self.prompted_cell_ids(row, variant, seed, tuple(prompts))
+        for row in TABLE_I_ROWS:
+            if self.wants(row):
+                cells += self.prompted_cell_ids(row, variant, seed, ("wild",))
+        for k in size.k_ablation if size.runs_at("k_ablation", seed) else ():
+            if self.wants("k_ablation"):
+                cells += self.prompted_cell_ids(f"vip_k{k}", variant, seed, ("wild",), size.tasks)
+            for row, _ in CONTROLS if self.wants("k_ablation_controls") else ():
+                cells += [cell_id(f"{row}_k{k}", variant, t, seed) for t in size.tasks]
+        for row, _ in CONTROLS:
+            if self.wants(row):
+                cells += [cell_id(row, variant, t, seed) for t in self.all_tasks]
+        rekeyed = {}  # {re-keyed row: its prompt sets}; the paper's design re-keys nothing (rekeyed_cells)
+        if design == "key_value":
+            if agent_agnostic is not None and self.wants("vip_agent_agnostic"):
+                rekeyed["vip_agent_agnostic"] = agent_agnostic[1]
+            for row in encoders_wc or {}:
+                rekeyed[row] = agent_agnostic[1] if row in AGENT_AGNOSTIC_ROWS else prompts
+            if self.wants("vip_cosine"):
+                rekeyed["vip_cosine"] = prompts
+        for row, row_prompts in rekeyed.items():
+            cells += self.prompted_cell_ids(row, variant, seed, tuple(row_prompts))
+            cells.append(cell_id(f"separability_{row}", variant, "all", seed))
+        gifs = (
+            [self.record / "media" / f"v{variant}_s{seed}_{t}.gif" for t in size.tasks]
+            if self.wants("vip")
+            else []
+        )
+        return all(g.exists() for g in gifs) and self.store.stored(cells)
+
     def prompt_sets(self, human: Path, variant: int, suffix: str | None = None) -> dict[str, Path]:
         """{tier: prompt set} of ``human``'s held-out clips for ``variant``."""
         folder = "prompts" + (f"_{suffix}" if suffix else "")
@@ -252,7 +301,11 @@ class Benchmark:
                 encoder=encoders / "vip",
             )  # fmt: skip
             self.store.note_data(f"{logs.name}/play", play)
-        if any(self.wants(r) for r in ON_VIP_CHECKPOINT):
+        design = recipe_design(size.vip_args)  # the vip checkpoint's, read from it once it is loaded
+        vip_measured = self.vip_checkpoint_measured(
+            variant, seed, prompts, agent_agnostic, encoders_wc, design
+        )
+        if any(self.wants(r) for r in ON_VIP_CHECKPOINT) and not vip_measured:
             dvd = ["--policy.dvd_path=" + str(encoders)] if any(map(self.wants, NEEDS_DVD_FEATURES)) else []
             checkpoint = self.train(folder, logs, "vip", play, seed, ["--policy.type=vip",
                                     f"--policy.encoder_path={encoders / 'vip'}", *dvd, *size.vip_args])  # fmt: skip
