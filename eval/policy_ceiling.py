@@ -190,11 +190,19 @@ def evaluate_checkpoint(
     draw_seed: int = 0,
     k: int | None = None,
     value_aggregate: str | None = None,
+    value_guidance: float | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
+    from lerobot_vip.episode_values import check_value_guidance
 
-    overrides = {"value_aggregate": value_aggregate} if value_aggregate is not None else {}
+    if value_guidance is not None:
+        check_value_guidance(value_guidance, "eval.policy_ceiling --value-guidance: ViPConfig")
+    overrides = {
+        name: v
+        for name, v in (("value_aggregate", value_aggregate), ("value_guidance", value_guidance))
+        if v is not None
+    }
     saved = SavedPolicy(checkpoint, overrides)
     config, retrieval = saved.config, saved.retrieval
     if retrieval is None:
@@ -249,6 +257,7 @@ def evaluate_checkpoint(
                     "condition": condition,
                     "design": config.design,
                     "value_aggregate": config.value_aggregate if config.design == "key_value" else None,
+                    "value_guidance": config.value_guidance if config.design == "key_value" else None,
                     "time_input": config.time_input,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
@@ -329,6 +338,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--value-aggregate", choices=VALUE_AGGREGATES, default=None, help="override (key/value design)"
     )
+    p.add_argument(
+        "--value-guidance",
+        type=float,
+        default=None,
+        help="override: g of mu + g (value - mu) (key/value design)",
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
     if len(args.dataset) not in (1, len(args.checkpoint)):
@@ -348,7 +363,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{ckpt} (variant {variant}, {args.episodes} episodes per cell)", flush=True)
         runs.append(
             evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
-                                seed=args.seed, k=args.k, value_aggregate=args.value_aggregate)
+                                seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
+                                value_guidance=args.value_guidance)
         )  # fmt: skip
         sep = runs[-1]["separability"]
         print(

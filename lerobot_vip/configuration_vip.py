@@ -22,7 +22,7 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
-from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES, VALUE_SMOOTHING_SPACES
+from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES, VALUE_SMOOTHING_SPACES, check_value_guidance
 from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
@@ -98,6 +98,11 @@ class ViPConfig(PreTrainedConfig):
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
             of the k values nearest their value-space medoid) or "code_mean" (each value encoded by g_psi, the
             k codes averaged) (key/value design).
+        value_guidance: g, inference only (key/value design): the aggregated value moved away from the library's
+            mean value mu, mu + g (value - mu), as classifier-free guidance does; at translation precision p the
+            retrieved mean is about p positives + (1 - p) library, so g > 1 lets a partly right retrieval act like a
+            right one, and amplifies the k values' noise (docs/policy_ceiling.md, "Value guidance against partial
+            precision"). 1 (default) = the aggregate itself.
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
         value_smoothing: training on means of values (key/value design): the probability that a training
@@ -168,6 +173,7 @@ class ViPConfig(PreTrainedConfig):
     value_points: int = 13
     value_dim: int = 64
     value_aggregate: str = "mean"
+    value_guidance: float = 1.0
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -224,6 +230,12 @@ class ViPConfig(PreTrainedConfig):
         if self.value_aggregate not in VALUE_AGGREGATES:
             raise ValueError(
                 f"ViPConfig.value_aggregate={self.value_aggregate!r} is not supported; choose one of {VALUE_AGGREGATES}."
+            )
+        check_value_guidance(self.value_guidance, "ViPConfig")
+        if self.value_guidance != 1.0 and self.value_aggregate == "code_mean":
+            raise ValueError(
+                "ViPConfig.value_guidance != 1 needs one aggregated value: value_aggregate='code_mean' hands the k "
+                "values over separately; use another value_aggregate or value_guidance=1."
             )
         for name in ("knn_smoothing", "value_smoothing"):
             if not 0.0 <= getattr(self, name) <= 1.0:

@@ -27,6 +27,9 @@ At inference the prompt retrieves the top-k episodes by key; the values of those
               as they are, concatenated (k * V,), and the policy encodes each and averages the codes (one
               episode's code is what training conditions on; g_psi of a mean of k disagreeing trajectories is
               the code of a path no episode took).
+
+``--policy.value_guidance=g`` (inference only) then moves the aggregate away from the library's mean value mu:
+mu + g (aggregate - mu) (``guide_value``), as classifier-free guidance does in conditioning space.
 """
 
 from __future__ import annotations
@@ -132,15 +135,47 @@ def mode_rows(values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
     return rows[keep]
 
 
-def aggregate_values(values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str) -> torch.Tensor:
+def aggregate_values(
+    values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str, guidance: float = 1.0
+) -> torch.Tensor:
     """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,), or (k * V,) for
-    "code_mean" (the k values concatenated in row order, which the policy encodes and averages)."""
+    "code_mean" (the k values concatenated in row order, which the policy encodes and averages).
+
+    ``guidance`` g != 1 pushes the aggregate away from the library's mean value mu (label-free):
+    mu + g (aggregate - mu) (``guide_value``)."""
     if how == "medoid":
-        return values[medoid_row(keys, rows)].clone()
-    if how == "mean":
-        return values.index_select(0, rows).mean(0)
-    if how == "mode":
-        return values.index_select(0, mode_rows(values, rows)).mean(0)
-    if how == "code_mean":
+        value = values[medoid_row(keys, rows)].clone()
+    elif how == "mean":
+        value = values.index_select(0, rows).mean(0)
+    elif how == "mode":
+        value = values.index_select(0, mode_rows(values, rows)).mean(0)
+    elif how == "code_mean":
+        if guidance != 1.0:
+            raise ValueError(
+                f"value_guidance={guidance} needs one aggregated value; value_aggregate='code_mean' hands the k values "
+                "over separately: use value_guidance=1 with it, or another aggregate."
+            )
         return values.index_select(0, rows).flatten()
-    raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")
+    else:
+        raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")
+    return value if guidance == 1.0 else guide_value(value, values.mean(0), guidance)  # mu: (V,)
+
+
+def guide_value(value: torch.Tensor, library_mean: torch.Tensor, guidance: float) -> torch.Tensor:
+    """mu + g (value - mu): the aggregated value moved away from the library's mean value mu by the factor g.
+
+    Why: at translation precision p the mean of k retrieved values is about p * (the positives' mean) +
+    (1 - p) * (the negatives' mean); where the negatives look like the library at large (mu), g = 1 / p gives
+    back the positives' mean, so g > 1 shifts success(p) towards lower precision, at the cost of amplifying the
+    noise of the k values (docs/policy_ceiling.md, "Value guidance against partial precision"). g = 1: the
+    aggregate itself. value, library_mean: (V,)."""
+    return library_mean + guidance * (value - library_mean)
+
+
+def check_value_guidance(guidance: float, owner: str) -> None:
+    """Refuse a guidance factor that is not positive (``owner`` names the setting in the message)."""
+    if not guidance > 0:
+        raise ValueError(
+            f"{owner}.value_guidance must be > 0 (1 = the aggregate itself, > 1 pushes it away from the library's "
+            f"mean value), got {guidance}."
+        )

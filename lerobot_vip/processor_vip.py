@@ -47,6 +47,7 @@ from lerobot_vip.episode_values import (
     OBS_EPISODE_VALUE,
     VALUE_AGGREGATES,
     VALUE_SMOOTHING_SPACES,
+    check_value_guidance,
     episode_trajectories_from_dataset_root,
     scene_changes_from_dataset_root,
     standardise,
@@ -67,6 +68,7 @@ RETRIEVAL_SETTINGS = (
     "similarity",
     "dvd_path",
     "value_aggregate",
+    "value_guidance",
 )
 
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
@@ -118,6 +120,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
         value_aggregate: "medoid", "mean", "mode" or "code_mean" (``episode_values.VALUE_AGGREGATES``), key/value
             design only.
+        value_guidance: g, the aggregated value moved away from the library's mean value mu, mu + g (value - mu)
+            (``episode_values.guide_value``; 1 = the aggregate itself), key/value design only.
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced
@@ -139,6 +143,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     use_policy_settings: bool = True
     design: str = "paper"
     value_aggregate: str = "medoid"
+    value_guidance: float = 1.0
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -172,6 +177,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_aggregate={self.value_aggregate!r}: choose one of {VALUE_AGGREGATES}."
             )
+        check_value_guidance(self.value_guidance, "ViPPromptRetrievalStep")
         if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_smoothing_space={self.value_smoothing_space!r}: choose one of "
@@ -229,6 +235,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             s["similarity"],
             s["encoder_path"],
             s["value_aggregate"],
+            s["value_guidance"],
             s["dvd_path"],
         )
         if key not in self._cache:
@@ -277,7 +284,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
-        embedding, value = library.conditioning(rows, s["value_aggregate"])
+        embedding, value = library.conditioning(rows, s["value_aggregate"], s["value_guidance"])
         if self.design == "key_value":
             if value is None:
                 raise ValueError(
@@ -352,6 +359,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "use_policy_settings": self.use_policy_settings,
             "design": self.design,
             "value_aggregate": self.value_aggregate,
+            "value_guidance": self.value_guidance,
             "knn_smoothing": self.knn_smoothing,
             "value_smoothing": self.value_smoothing,
             "value_smoothing_space": self.value_smoothing_space,
@@ -654,6 +662,7 @@ def make_vip_pre_post_processors(
         prompt_index=config.prompt_index,
         design=config.design,
         value_aggregate=config.value_aggregate,
+        value_guidance=config.value_guidance,
         knn_smoothing=config.knn_smoothing,
         value_smoothing=config.value_smoothing,
         value_smoothing_space=config.value_smoothing_space,

@@ -10,6 +10,8 @@ policy: the Random row.
 
     PYTHONPATH=. python -m scripts.prompted_success --checkpoint CKPT --dataset PLAY \
         --prompts outputs/benchmark_full/prompts --variant 1 --episodes 9 --base-rate --json outputs/prompted.json
+
+``--value-guidance G`` hands the policy the guided aggregate (``lerobot_vip/episode_values.py``, ``guide_value``).
 """
 
 from __future__ import annotations
@@ -75,6 +77,10 @@ def main(argv=None) -> None:
     parser.add_argument("--prompts-per-task", type=int, default=SIZES["full"].prompts_per_task)
     parser.add_argument("--episodes", type=int, default=SIZES["full"].episodes, help="per prompt")
     parser.add_argument("--k", default=None, help="override the checkpoint's knn_k ('90', '9%%')")
+    parser.add_argument(
+        "--value-guidance", type=float, default=None,
+        help="override the checkpoint's value_guidance g (key/value design: mu + g (value - mu))",
+    )  # fmt: skip
     parser.add_argument("--base-rate", action="store_true", help="also the library's play on the same seeds")
     parser.add_argument(
         "--controls",
@@ -99,6 +105,11 @@ def main(argv=None) -> None:
     if args.k is not None:
         KnnK.parse(args.k)  # a bad k is refused here, before any rollout
         settings["knn_k"] = args.k
+    if args.value_guidance is not None:
+        from lerobot_vip.episode_values import check_value_guidance
+
+        check_value_guidance(args.value_guidance, "scripts.prompted_success --value-guidance: ViPConfig")
+        settings["value_guidance"] = args.value_guidance
     cells = []
     for tier in args.tiers:
         prompt_set = PromptSet.from_json(args.prompts / f"{tier}_v{args.variant}.json")
@@ -129,7 +140,7 @@ def main(argv=None) -> None:
             for t, v in per_task.items()
         ) + f"  avg {np.mean([v['success'] for v in per_task.values()]):.1%}")  # fmt: skip
     result = {"checkpoint": str(args.checkpoint), "library": str(args.dataset), "variant": args.variant,
-              "cells": cells, "summary": summary}  # fmt: skip
+              "value_guidance": settings.get("value_guidance"), "cells": cells, "summary": summary}  # fmt: skip
     if args.base_rate:
         behaviour = load_episode_outcomes(args.dataset)["behaviour"]
         n = args.episodes * args.prompts_per_task

@@ -3,7 +3,9 @@ pushed away from the library mean by a guidance factor g, as classifier-free gui
 
     value = mu + g (mean_k - mu),   mu = the mean value of the whole library (label-free), g = 1: the "mean" aggregate
 
-It patches ``episode_values.aggregate_values`` in this process and runs ``eval.policy_ceiling`` with the rest of the
+The option ``--policy.value_guidance=g`` (``episode_values.guide_value``; ``python -m eval.policy_ceiling ...
+--value-guidance g``) now computes the same for every aggregate but code_mean; this probe stays because recorded runs
+name it. It patches ``episode_values.aggregate_values`` in this process and runs ``eval.policy_ceiling`` with the rest of the
 arguments, so the conditions, seeds and rollouts are the policy ceiling's own:
 
     PYTHONPATH=. python scripts/value_guidance_probe.py 2 --checkpoint CKPT --dataset LIB --episodes 50 --draws 50 \
@@ -18,8 +20,8 @@ g = float(sys.argv[1])
 _orig = ev.aggregate_values
 
 
-def guided(values, keys, rows, how):
-    out = _orig(values, keys, rows, how)
+def guided(values, keys, rows, how, guidance=1.0):
+    out = _orig(values, keys, rows, how, guidance)
     if how != "mean":
         return out
     mu = values.mean(0)

@@ -7,6 +7,7 @@ import torch
 from lerobot_vip.embedding_library import EmbeddingLibrary
 from lerobot_vip.episode_values import (
     aggregate_values,
+    check_value_guidance,
     medoid_row,
     mode_rows,
     resample_trajectory,
@@ -38,6 +39,26 @@ def test_medoid_is_the_retrieved_episode_nearest_the_mean_key():
     torch.testing.assert_close(code_mean, torch.cat([values[2], values[0]]))
     with pytest.raises(ValueError, match="value_aggregate='max'"):
         aggregate_values(values, keys, torch.tensor([0]), "max")
+
+
+def test_guidance_moves_the_aggregate_away_from_the_library_mean():
+    # 2 positives at (3, 3), 4 others at (0, 0): a retrieval of k = 2 at precision 0.5 averages to (1.5, 1.5)
+    values = torch.tensor([[3.0, 3.0]] * 2 + [[0.0, 0.0]] * 4)
+    keys = torch.nn.functional.normalize(torch.ones(6, 2), dim=1)
+    mu = values.mean(0)  # (1, 1), the library's mean value
+    rows = torch.tensor([0, 2])
+    torch.testing.assert_close(aggregate_values(values, keys, rows, "mean", 1.0), torch.tensor([1.5, 1.5]))
+    guided = aggregate_values(values, keys, rows, "mean", 3.0)
+    torch.testing.assert_close(guided, mu + 3.0 * (torch.tensor([1.5, 1.5]) - mu))  # (2.5, 2.5)
+    assert torch.dist(guided, values[0]) < torch.dist(aggregate_values(values, keys, rows, "mean"), values[0])
+    torch.testing.assert_close(
+        aggregate_values(values, keys, torch.tensor([0]), "medoid", 2.0), mu + 2.0 * (values[0] - mu)
+    )
+    with pytest.raises(ValueError, match="code_mean"):
+        aggregate_values(values, keys, rows, "code_mean", 2.0)
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match="value_guidance must be > 0"):
+            check_value_guidance(bad, "ViPConfig")
 
 
 def test_the_mode_is_the_plan_of_the_larger_group_not_the_blur_between_two():

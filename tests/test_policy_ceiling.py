@@ -146,7 +146,15 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
     )
     (cell,) = result["cells"]
     assert cell["design"] == "key_value" and cell["value_aggregate"] == "medoid" and cell["time_input"]
-    assert cell["episodes"] == 2 and 0.0 <= cell["success"] <= 1.0
+    assert cell["episodes"] == 2 and 0.0 <= cell["success"] <= 1.0 and cell["value_guidance"] == 1.0
+    guided = evaluate_checkpoint(
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, value_aggregate="mean",
+        value_guidance=2.0,
+    )  # fmt: skip
+    assert guided["cells"][0]["value_aggregate"] == "mean" and guided["cells"][0]["value_guidance"] == 2.0
+    with pytest.raises(ValueError, match="value_guidance must be > 0"):
+        evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
+                            value_guidance=0.0)  # fmt: skip
 
 
 def test_a_variant_other_than_the_librarys_is_refused(tabletop_checkpoint):
@@ -249,6 +257,9 @@ def test_prompted_success_runs_the_benchmarks_prompted_cell_on_any_checkpoint(ta
         "close_drawer"
     }
     assert result["command"].startswith("python -m scripts.prompted_success")
+    with pytest.raises(ValueError, match="value_guidance must be > 0"):
+        prompted_success(["--checkpoint", str(checkpoint), "--dataset", str(play), "--prompts", str(prompts),
+                          "--value-guidance", "0"])  # fmt: skip
 
 
 def test_the_aligned_mean_keeps_a_step_that_the_mean_blurs_over_two_timings():

@@ -358,16 +358,16 @@ def test_value_smoothing_trains_on_means_of_values_of_episodes_that_moved_alike(
         make_step(kv_library, encoder_dir, design="key_value", value_smoothing_space="outcome")
 
 
-@pytest.mark.parametrize("aggregate", ["mean", "medoid"])
+@pytest.mark.parametrize(("aggregate", "guidance"), [("mean", 1.0), ("medoid", 1.0), ("mean", 2.5)])
 def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
-    library, encoder_dir, prompt_dir, pixel_encoder, aggregate
+    library, encoder_dir, prompt_dir, pixel_encoder, aggregate, guidance
 ):
     from lerobot_vip.episode_values import OBS_EPISODE_VALUE
 
     values = torch.randn(len(library), 3, generator=torch.Generator().manual_seed(0))
     kv_library = EmbeddingLibrary(library.embeddings, library.episode_index, values=values)
     step = make_step(
-        kv_library, encoder_dir, design="key_value", value_aggregate=aggregate,
+        kv_library, encoder_dir, design="key_value", value_aggregate=aggregate, value_guidance=guidance,
         prompt_video=str(prompt_dir / "right.npy"),
     )  # fmt: skip
     out = run(step, observation(batch=2))
@@ -376,7 +376,8 @@ def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
     torch.testing.assert_close(out[OBS_VIDEO_EMBEDDING][0], library.embeddings[rows].mean(0))
     value = out[OBS_EPISODE_VALUE]
     assert value.shape == (2, 3)
-    if aggregate == "mean":
-        torch.testing.assert_close(value[0], values[rows].mean(0))
+    if aggregate == "mean":  # guided: the mean moved away from the library's mean value by the factor g
+        mu = values.mean(0)
+        torch.testing.assert_close(value[0], mu + guidance * (values[rows].mean(0) - mu))
     else:
         assert any(torch.equal(value[0], values[r]) for r in rows)

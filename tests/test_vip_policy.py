@@ -244,6 +244,8 @@ def test_inference_embedding_of_wrong_dim_is_rejected():
         ({"embedding_dropout": 1.0}, "embedding_dropout"),
         ({"design": "kv"}, "design='kv'"),
         ({"value_aggregate": "max"}, "value_aggregate"),
+        ({"value_guidance": 0.0}, "value_guidance must be > 0"),
+        ({"value_guidance": 2.0, "value_aggregate": "code_mean"}, "code_mean"),
         ({"value_points": 1}, "value_points"),
     ],
 )
