@@ -68,3 +68,34 @@ def test_checkpoint_acts_on_a_prompt_through_lerobot_factories(trained_checkpoin
     policy.reset()
     action = post(policy.select_action(batch))
     assert action.shape == (2, 4) and torch.isfinite(action).all()
+
+
+def test_value_guidance_reaches_the_saved_preprocessor_as_a_cli_override(trained_checkpoint, prompt_dir):
+    """`lerobot-eval --policy.path=CKPT --policy.value_guidance=3`: the override reaches the saved retrieval step,
+    which hands over mu + 3 (value - mu) for the same prompt (mu: the library's mean value)."""
+    from lerobot.configs import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+    from lerobot_vip.processor_vip import ViPPromptRetrievalStep
+
+    obs = {
+        "observation.image": torch.rand(1, 3, 24, 24),
+        "observation.state": torch.zeros(1, 4),
+        "observation.environment_state": torch.zeros(1, 3),
+        "task": ["move_right"],
+    }
+    handed = {}
+    for g in (1.0, 3.0):
+        config = PreTrainedConfig.from_pretrained(trained_checkpoint)
+        config.pretrained_path = trained_checkpoint
+        config.prompt_set = str(prompt_dir / "prompts.json")
+        config.value_guidance = g  # as `--policy.value_guidance=g` would on lerobot-eval
+        get_policy_class(config.type).from_pretrained(trained_checkpoint, config=config)
+        pre, _ = make_pre_post_processors(config, pretrained_path=str(trained_checkpoint))
+        (step,) = [s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep)]
+        assert step.settings()["value_guidance"] == g
+        handed[g] = pre(obs)[OBS_EPISODE_VALUE][0]
+        mu = step.library.values.mean(0)
+    torch.testing.assert_close(handed[3.0], mu + 3.0 * (handed[1.0] - mu))
+    assert not torch.allclose(handed[1.0], handed[3.0])
