@@ -7,9 +7,13 @@ Each episode i runs with seed ``--seed + i`` (env reset and behaviour): random k
 default (no task, no label), object-centric play (``--behaviour object``: keypoints near the objects,
 still no task; a named play variant, ``ObjectCentricPlay``), or a scripted expert. Generation runs on
 ``--workers`` processes and writes each finished episode to ``<out>.staging/`` atomically; a killed
-build rerun with the same command resumes there, losing at most the episodes in progress. The LeRobotDataset is assembled from
-the staging folder at the end, by ``--workers`` writer processes on contiguous shards merged with
-LeRobot's ``aggregate_datasets``. An existing output is never overwritten.
+build rerun with the same command resumes there, losing at most the episodes in progress. The LeRobotDataset is written
+from the staging folder in episode order by ``DirectEpisodeWriter`` (``--writer direct``, the default: whole episodes
+from memory, LeRobot's layout, schema and metadata code, ~4x faster than LeRobot's per-frame recording writer, the
+same frames and statistics); with ``--workers`` >= 2 it writes while the workers simulate, so a build costs about its
+simulation. ``--writer lerobot`` (and ``--videos``) writes through LeRobot's own ``add_frame`` / ``save_episode``
+after the simulation, by ``--workers`` processes on contiguous shards merged with LeRobot's ``aggregate_datasets``.
+An interrupted writing is redone from the staged episodes; an existing output is never overwritten.
 
 The dataset carries no task label. Which tasks each episode happened to achieve (by the simulator's
 success tests) is written beside it, in ``meta/vip_episode_outcomes.json``, for evaluation only
@@ -31,6 +35,7 @@ import json
 import multiprocessing as mp
 import os
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -96,7 +101,9 @@ def _generate(job: tuple[int, int, str]) -> int:
     return episode
 
 
-def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
+def prepare_staging(args: argparse.Namespace, staging: Path) -> list[tuple[int, int, str]]:
+    """Check ``staging`` against this build's settings (a resumed build must have the same) and list the
+    episodes still to simulate: ``(episode index, seed, staging folder)`` jobs for ``_generate``."""
     staging.mkdir(parents=True, exist_ok=True)
     build_args = {k: getattr(args, k) for k in ("variant", "episodes", "seed", "image_size", "behaviour")}
     if getattr(args, "agent_agnostic", False):
@@ -117,9 +124,19 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
     todo = [(i, args.seed + i, str(staging)) for i in range(args.episodes) if i not in done]
     if done:
         print(f"resuming: {len(done)} of {args.episodes} episodes already staged in {staging}")
+    return todo
+
+
+def _worker_initargs(args: argparse.Namespace) -> tuple:
+    return args.variant, args.image_size, args.behaviour, getattr(args, "agent_agnostic", False)
+
+
+def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
+    """Simulate every episode not yet staged (``--workers`` processes), then return."""
+    todo = prepare_staging(args, staging)
     if not todo:
         return
-    initargs = (args.variant, args.image_size, args.behaviour, getattr(args, "agent_agnostic", False))
+    initargs = _worker_initargs(args)
     start = time.perf_counter()
     if args.workers <= 1:
         global _worker_env
@@ -132,10 +149,68 @@ def stage_episodes(args: argparse.Namespace, staging: Path) -> None:
         with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker, initargs=initargs) as pool:
             for _ in tqdm(pool.imap_unordered(_generate, todo), total=len(todo), desc="episodes", unit="ep"):
                 pass
-    elapsed = time.perf_counter() - start
+    _print_simulated(len(todo), time.perf_counter() - start, args.workers)
+
+
+def _print_simulated(episodes: int, seconds: float, workers: int) -> None:
     print(
-        f"generated {len(todo)} episodes in {elapsed:.1f} s ({len(todo) / elapsed:.2f} episodes/s, {args.workers} workers)"
+        f"generated {episodes} episodes in {seconds:.1f} s ({episodes / seconds:.2f} episodes/s, {workers} workers)"
     )
+
+
+class BackgroundSimulation:
+    """``stage_episodes``' worker pool running in the background while this process writes the dataset (the
+    direct writer with ``--workers`` >= 2): episodes are staged as they finish; ``wait(path)`` returns once
+    ``path`` is staged and raises as soon as the simulation has failed. Leaving the block on an error (or a
+    kill) terminates the workers; what they staged stays for the resumed build."""
+
+    def __init__(self, args: argparse.Namespace, todo: list[tuple[int, int, str]]):
+        self.args, self.todo = args, todo
+        self.error: BaseException | None = None
+        self.pool = self.thread = None
+
+    def __enter__(self) -> BackgroundSimulation:
+        if self.todo:
+            context = mp.get_context("spawn")
+            self.pool = context.Pool(
+                self.args.workers, initializer=_init_worker, initargs=_worker_initargs(self.args)
+            )
+            self.thread = threading.Thread(target=self._simulate, daemon=True)
+            self.thread.start()
+        return self
+
+    def _simulate(self) -> None:
+        start = time.perf_counter()
+        try:
+            jobs = self.pool.imap_unordered(
+                _generate, self.todo
+            )  # in index order, so the writer rarely waits
+            for _ in tqdm(jobs, total=len(self.todo), desc="simulating", unit="ep", position=1):
+                pass
+        except BaseException as error:  # handed to the writing thread by wait()
+            self.error = error
+            return
+        _print_simulated(len(self.todo), time.perf_counter() - start, self.args.workers)
+
+    def wait(self, path: Path) -> None:
+        while not path.exists():
+            if self.error is not None:
+                raise RuntimeError(f"the simulation stopped before staging '{path.name}'") from self.error
+            if self.thread is None or not self.thread.is_alive():
+                if path.exists():
+                    return
+                raise FileNotFoundError(f"'{path}' was never staged: the simulation ended without it")
+            time.sleep(0.05)
+
+    def __exit__(self, exc_type, exc, traceback) -> None:
+        if self.pool is None:
+            return
+        if exc_type is None:
+            self.thread.join()
+            self.pool.close()
+        else:
+            self.pool.terminate()
+        self.pool.join()
 
 
 def _features(image_size: int, videos: bool, embedding_dim: int | None) -> dict:
@@ -160,27 +235,75 @@ def _features(image_size: int, videos: bool, embedding_dim: int | None) -> dict:
     return features
 
 
-def _write_dataset(job: tuple) -> list[dict]:
-    """Write staged episodes ``files`` as one LeRobotDataset at ``root``; returns their outcomes, numbered from
-    ``first_index`` (a shard's position in the whole build). Runs in the main process or a shard worker."""
-    root, files, repo_id, encoder_path, behaviour, image_size, videos, first_index, position = job
+def _load_encoder(encoder_path: str | None):
+    if not encoder_path:
+        return None
+    from lerobot_vip.encoders import load_video_encoder
+
+    return load_video_encoder(encoder_path)
+
+
+def _task(behaviour: str) -> str:
+    """The one LeRobot task string of every episode (not a label: the same for all play episodes)."""
+    return {"random": "random play", "object": "object-centric play"}.get(behaviour, "scripted demonstration")
+
+
+def _outcome(index: int, ep) -> dict:
+    return {"episode_index": index, "seed": int(ep["seed"]), "success": json.loads(str(ep["success"]))}
+
+
+def _fps() -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+
+    return int(TableTopEnv.metadata["render_fps"])
+
+
+def _write_direct(root: Path, files: list[Path], args: argparse.Namespace, simulation=None) -> list[dict]:
+    """Write the staged episodes ``files`` (in this order) with ``DirectEpisodeWriter``; with ``simulation``
+    (a ``BackgroundSimulation``) wait for each file as the workers stage it. Returns the episodes' outcomes."""
+    from dataset_builders.direct_episode_writer import DirectEpisodeWriter
+    from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
+
+    encoder = _load_encoder(args.encoder)
+    features = _features(args.image_size, False, encoder.embedding_dim if encoder is not None else None)
+    writer = DirectEpisodeWriter(args.repo_id, root, _fps(), features, robot_type="vx300s")
+    outcomes = []
+    for index, file in enumerate(tqdm(files, desc="writing dataset", unit="ep", position=0)):
+        if simulation is not None:
+            simulation.wait(file)
+        ep = np.load(file)
+        frames = ep["frames"]
+        columns = {
+            "observation.image": frames,
+            "observation.state": ep["agent_pos"],
+            "observation.environment_state": ep["environment_state"],
+            "action": ep["actions"],
+        }
+        if encoder is not None:  # one embedding per episode, repeated on each of its frames
+            embedding = np.asarray(encoder.encode(frames, source=file.name), dtype=np.float32)
+            columns[OBS_VIDEO_EMBEDDING] = np.repeat(embedding[None], len(frames), axis=0)
+        writer.add_episode(columns, _task(args.behaviour))
+        outcomes.append(_outcome(index, ep))
+    writer.finalize()
+    return outcomes
+
+
+def _write_dataset(job: tuple) -> list[dict]:
+    """LeRobot's recording writer (``--writer lerobot``): write staged episodes ``files`` as one LeRobotDataset at
+    ``root`` frame by frame; returns their outcomes, numbered from ``first_index`` (a shard's position in the whole
+    build). Runs in the main process or a shard worker."""
+    root, files, repo_id, encoder_path, behaviour, image_size, videos, first_index, position = job
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
-    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
 
-    encoder = None
-    if encoder_path:
-        from lerobot_vip.encoders import load_video_encoder
-
-        encoder = load_video_encoder(encoder_path)
+    encoder = _load_encoder(encoder_path)
     features = _features(image_size, videos, encoder.embedding_dim if encoder is not None else None)
-    fps = int(TableTopEnv.metadata["render_fps"])
     dataset = LeRobotDataset.create(
-        repo_id, fps=fps, features=features, root=root, robot_type="vx300s", use_videos=videos
+        repo_id, fps=_fps(), features=features, root=root, robot_type="vx300s", use_videos=videos
     )
-    task = {"random": "random play", "object": "object-centric play"}.get(behaviour, "scripted demonstration")
+    task = _task(behaviour)
     outcomes = []
     desc = "writing dataset" if position is None else f"writing shard {position}"
     for offset, file in enumerate(tqdm(files, desc=desc, unit="ep", position=position or 0)):
@@ -199,33 +322,49 @@ def _write_dataset(job: tuple) -> list[dict]:
                 frame[OBS_VIDEO_EMBEDDING] = embedding
             dataset.add_frame(frame)
         dataset.save_episode()
-        outcomes.append(
-            {
-                "episode_index": first_index + offset,
-                "seed": int(ep["seed"]),
-                "success": json.loads(str(ep["success"])),
-            }
-        )
+        outcomes.append(_outcome(first_index + offset, ep))
     dataset.finalize()
     return outcomes
 
 
-def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
+def writer_of(args: argparse.Namespace) -> str:
+    """'direct' or 'lerobot': videos are written by LeRobot's writer only."""
+    writer = getattr(args, "writer", "direct")
+    return "lerobot" if args.videos else writer
+
+
+def assemble_dataset(
+    args: argparse.Namespace, staging: Path, out: Path, simulation: BackgroundSimulation | None = None
+):
     """Write the LeRobotDataset from the staged episodes (and their embeddings with --encoder).
 
-    With ``--workers`` W > 1 the staged episodes are split into W contiguous shards, each written as its own
-    LeRobotDataset by one process, then merged in order with LeRobot's ``aggregate_datasets`` (the way LeRobot
-    ports large datasets). The merged dataset equals a one-process build. LeRobot's per-episode writing (image
-    embedding, episode statistics) is single-threaded, but its merge re-reads and re-embeds every image frame
-    in one process, so on 2 cores at 96 px the gain is small (1.10x, ``python -m eval.bench_play_builder``);
-    it is the path for builds spread over more cores or machines."""
+    The direct writer (default) writes episodes 0 .. N-1 in one process, waiting for each with ``simulation``
+    when the workers are still staging them. LeRobot's writer (``--writer lerobot``) with ``--workers`` W > 1
+    splits the staged episodes into W contiguous shards, each written as its own LeRobotDataset by one process,
+    then merged in order with LeRobot's ``aggregate_datasets`` (the way LeRobot ports large datasets). The merged
+    dataset equals a one-process build; LeRobot's merge re-reads and re-embeds every image frame in one process,
+    so on 2 cores at 96 px the gain is small (1.10x, ``python -m eval.bench_play_builder``)."""
     partial = out.with_name(out.name + ".assembling")
     if partial.exists():
         shutil.rmtree(partial)  # an interrupted assembly: rebuilt from the staged episodes
-    files = [str(f) for f in sorted(staging.glob("episode_*.npz"))]
+    start = time.perf_counter()
+    if writer_of(args) == "direct":
+        files = [staging / f"episode_{i:06d}.npz" for i in range(args.episodes)]
+        outcomes, shards = _write_direct(partial, files, args, simulation), 1
+    else:
+        files = [str(f) for f in sorted(staging.glob("episode_*.npz"))]
+        outcomes, shards = _write_lerobot(partial, files, args)
+    elapsed = time.perf_counter() - start
+    print(
+        f"wrote the LeRobotDataset in {elapsed:.1f} s ({len(files) / elapsed:.2f} episodes/s, {writer_of(args)} "
+        f"writer, {shards} process(es))"
+    )
+    return _finish(args, partial, out, outcomes)
+
+
+def _write_lerobot(partial: Path, files: list[str], args: argparse.Namespace) -> tuple[list[dict], int]:
     shards = max(1, min(args.workers, len(files) // 8))  # tiny builds: one process (start-up costs more)
     common = (args.repo_id, args.encoder, args.behaviour, args.image_size, args.videos)
-    start = time.perf_counter()
     if shards == 1:
         outcomes = _write_dataset((partial, files, *common, 0, None))
     else:
@@ -246,10 +385,12 @@ def assemble_dataset(args: argparse.Namespace, staging: Path, out: Path):
             aggr_root=partial,
         )  # fmt: skip
         shutil.rmtree(parts)
-    elapsed = time.perf_counter() - start
-    print(
-        f"wrote the LeRobotDataset in {elapsed:.1f} s ({len(files) / elapsed:.2f} episodes/s, {shards} writer process(es))"
-    )
+    return outcomes, shards
+
+
+def _finish(args: argparse.Namespace, partial: Path, out: Path, outcomes: list[dict]) -> dict:
+    """Write the evaluation-only outcomes and the embedding record beside the data, then move the finished
+    dataset into place (``out`` appears complete or not at all)."""
     meta = {
         "note": "Evaluation-only labels (simulator success tests); ViP training never reads this file.",
         "variant": args.variant,
@@ -302,6 +443,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--encoder", default=None, help="add observation.video_embedding with this encoder")
     parser.add_argument("--videos", action="store_true", help="store the camera as MP4 (default: PNG frames)")
+    parser.add_argument(
+        "--writer",
+        choices=["direct", "lerobot"],
+        default=None,
+        help="'direct' (default for PNG frames: whole episodes, written while --workers >= 2 simulate) or "
+        "'lerobot' (LeRobot's add_frame / save_episode after the simulation; the only writer of --videos)",
+    )
     parser.add_argument("--repo-id", default=REPO_ID_DEFAULT)
     parser.add_argument("--keep-staging", action="store_true")
     parser.add_argument(
@@ -313,13 +461,20 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
+    if args.videos and args.writer == "direct":
+        parser.error("--writer direct writes PNG frames only: drop --videos, or use --writer lerobot")
+    args.writer = args.writer or ("lerobot" if args.videos else "direct")
     make_behaviour(args.behaviour)  # fail fast on a bad spec
     out = args.out
     if out.exists():
         raise FileExistsError(f"Output '{out}' already exists; choose another --out or remove it.")
     staging = out.with_name(out.name + ".staging")
-    stage_episodes(args, staging)
-    meta = assemble_dataset(args, staging, out)
+    if args.writer == "direct" and args.workers >= 2:  # write while the workers simulate
+        with BackgroundSimulation(args, prepare_staging(args, staging)) as simulation:
+            meta = assemble_dataset(args, staging, out, simulation)
+    else:
+        stage_episodes(args, staging)
+        meta = assemble_dataset(args, staging, out)
     if not args.keep_staging:
         shutil.rmtree(staging)
     rates = ", ".join(f"{t} {r:.1%}" for t, r in meta["base_rates"].items())

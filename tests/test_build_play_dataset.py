@@ -98,9 +98,10 @@ def test_bad_behaviour_is_rejected(tmp_path):
         main(["--out", str(tmp_path / "x"), *ARGS, "--behaviour", "teleop"])
 
 
-def test_sharded_writers_merge_into_the_one_process_dataset(tmp_path, encoder_dir):
-    """--workers 2 writes two contiguous shards and merges them with LeRobot's aggregate_datasets: the same
-    frames, embeddings, indices and outcomes as one writer."""
+def test_writers_build_the_same_dataset(tmp_path, encoder_dir):
+    """The same staged episodes written three ways give the same frames, embeddings, indices, statistics and
+    outcomes: LeRobot's recording writer in one process, in two contiguous shards merged with LeRobot's
+    aggregate_datasets (--writer lerobot --workers 2), and the direct writer (the default)."""
     import torch
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -108,21 +109,77 @@ def test_sharded_writers_merge_into_the_one_process_dataset(tmp_path, encoder_di
 
     args = argparse.Namespace(
         variant=1, episodes=16, seed=7, image_size=32, behaviour="random", workers=1, repo_id="local/play",
-        encoder=str(encoder_dir), videos=False,
+        encoder=str(encoder_dir), videos=False, writer="lerobot",
     )  # fmt: skip
     staging = tmp_path / "play.staging"
     stage_episodes(args, staging)
     one = assemble_dataset(args, staging, tmp_path / "one")
     args.workers = 2
     two = assemble_dataset(args, staging, tmp_path / "two")
-    assert one["episodes"] == two["episodes"] and not (tmp_path / "two.assembling.shards").exists()
-    a, b = (LeRobotDataset("local/play", root=tmp_path / name) for name in ("one", "two"))
-    assert (a.num_episodes, len(a)) == (b.num_episodes, len(b)) == (16, 16 * 60)
+    args.writer = "direct"
+    direct = assemble_dataset(args, staging, tmp_path / "direct")
+    assert one["episodes"] == two["episodes"] == direct["episodes"]
+    assert not (tmp_path / "two.assembling.shards").exists()
+    a, b, c = (LeRobotDataset("local/play", root=tmp_path / name) for name in ("one", "two", "direct"))
+    assert (a.num_episodes, len(a)) == (b.num_episodes, len(b)) == (c.num_episodes, len(c)) == (16, 16 * 60)
     for i in (0, 479, 480, 959):  # both sides of the shard boundary
-        x, y = a[i], b[i]
+        x, y, z = a[i], b[i], c[i]
         for key in ("observation.image", "observation.state", "action", "observation.video_embedding",
                     "episode_index", "frame_index", "index"):  # fmt: skip
-            assert torch.equal(x[key], y[key]), (i, key)
+            assert torch.equal(x[key], y[key]) and torch.equal(x[key], z[key]), (i, key)
+    for feature, stats in a.meta.stats.items():
+        for name, value in stats.items():
+            np.testing.assert_array_equal(c.meta.stats[feature][name], value, err_msg=f"{feature} {name}")
+    assert (tmp_path / "direct" / "meta" / "vip_embedding.json").read_text() == (
+        tmp_path / "one" / "meta" / "vip_embedding.json"
+    ).read_text()
+
+
+def test_build_writing_while_simulating_resumes_after_a_kill(tmp_path, monkeypatch):
+    """--workers 2 with the direct writer writes while the workers simulate; killed while writing, the rerun
+    keeps what was staged and gives the dataset a one-worker build of the same seeds gives."""
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from dataset_builders.direct_episode_writer import DirectEpisodeWriter
+
+    args = ["--episodes", "6", "--image-size", "32", "--seed", "11"]
+    real = DirectEpisodeWriter.add_episode
+    written = []
+
+    def killed_at_the_third(self, columns, task):
+        if len(written) == 2:
+            raise KeyboardInterrupt
+        written.append(task)
+        real(self, columns, task)
+
+    monkeypatch.setattr(DirectEpisodeWriter, "add_episode", killed_at_the_third)
+    with pytest.raises(KeyboardInterrupt):
+        main(["--out", str(tmp_path / "play"), *args, "--workers", "2"])
+    assert not (tmp_path / "play").exists()
+    staged = sorted((tmp_path / "play.staging").glob("episode_*.npz"))
+    assert len(staged) >= 3  # the writer was at the third episode, so at least three were staged
+    mtimes = {p.name: p.stat().st_mtime_ns for p in staged}
+    monkeypatch.setattr(DirectEpisodeWriter, "add_episode", real)
+    main(["--out", str(tmp_path / "play"), *args, "--workers", "2", "--keep-staging"])
+    assert {p.name: p.stat().st_mtime_ns for p in staged} == mtimes  # reused, not simulated again
+    main(["--out", str(tmp_path / "sequential"), *args, "--workers", "1"])
+    a, b = (
+        LeRobotDataset("local/vip_tabletop_play", root=tmp_path / name) for name in ("play", "sequential")
+    )
+    assert (a.num_episodes, len(a)) == (b.num_episodes, len(b)) == (6, 6 * 60)
+    for i in range(0, len(a), 37):
+        assert torch.equal(a[i]["observation.image"], b[i]["observation.image"]), i
+        assert torch.equal(a[i]["action"], b[i]["action"]), i
+    assert (
+        load_episode_outcomes(tmp_path / "play")["episodes"]
+        == load_episode_outcomes(tmp_path / "sequential")["episodes"]
+    )
+
+
+def test_videos_need_lerobots_writer(tmp_path):
+    with pytest.raises(SystemExit):
+        main(["--out", str(tmp_path / "v"), *ARGS, "--videos", "--writer", "direct"])
 
 
 def test_agent_agnostic_build_is_the_same_episodes_without_the_robot(tmp_path):
