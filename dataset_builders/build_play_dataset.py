@@ -9,9 +9,9 @@ still no task; a named play variant, ``ObjectCentricPlay``), or a scripted exper
 ``--workers`` processes and writes each finished episode to ``<out>.staging/`` atomically; a killed
 build rerun with the same command resumes there, losing at most the episodes in progress. The LeRobotDataset is written
 from the staging folder in episode order by ``DirectEpisodeWriter`` (``--writer direct``, the default: whole episodes
-from memory, LeRobot's layout, schema and metadata code, ~4x faster than LeRobot's per-frame recording writer, the
-same frames and statistics); with ``--workers`` >= 2 it writes while the workers simulate, so a build costs about its
-simulation. ``--writer lerobot`` (and ``--videos``) writes through LeRobot's own ``add_frame`` / ``save_episode``
+from memory, LeRobot's layout, schema and metadata code, 2.2x faster than LeRobot's per-frame recording writer, the
+same frames and statistics); with ``--workers`` >= 2 it writes while the workers simulate (the default build is 2.0x
+the simulate-then-write one end to end, ``eval.bench_play_builder``). ``--writer lerobot`` (and ``--videos``) writes through LeRobot's own ``add_frame`` / ``save_episode``
 after the simulation, by ``--workers`` processes on contiguous shards merged with LeRobot's ``aggregate_datasets``.
 An interrupted writing is redone from the staged episodes; an existing output is never overwritten.
 

@@ -4,7 +4,7 @@ LeRobot's recording writer (``LeRobotDataset.add_frame`` / ``save_episode``) is 
 frame at a time: each camera frame goes to a PNG file (zlib level 6), ``save_episode`` reads the files back into
 the parquet table row by row (``embed_images``, a ``datasets.map``) and decodes them once more for the episode's
 image statistics, which it estimates with a 5000-bin histogram over every pixel. For the play builder, whose
-episodes are finished arrays before they are written, that is ~0.3 s of one core per 60-frame episode, more than
+episodes are finished arrays before they are written, that is ~0.4 s of one core per 60-frame episode, more than
 simulating it (``python -m eval.bench_play_builder``).
 
 ``DirectEpisodeWriter`` writes the same dataset without the round trip: the frames are PNG-encoded in memory
