@@ -145,9 +145,8 @@ class DirectEpisodeWriter:
             frames = np.asarray(columns[key])
             stats[key] = uint8_image_stats(frames)
             data[key] = [{"bytes": png_bytes(f), "path": FRAME_NAME.format(t)} for t, f in enumerate(frames)]
-        stats = {
-            k: stats[k] for k in self.meta.features if k in stats
-        }  # LeRobot's order (meta/episodes columns)
+        # in the features' order, as LeRobot's writer has them (the order of the meta/episodes columns)
+        stats = {k: stats[k] for k in self.meta.features if k in stats}
         # the table datasets.Dataset.from_dict would build, without its fingerprint (a dill hash of the frames)
         table = pa.Table.from_pydict(
             self.hf_features.encode_batch({k: data[k] for k in self.hf_features}),
@@ -191,6 +190,11 @@ class DirectEpisodeWriter:
             if shape != expected and not (expected == (1,) and shape == ()):
                 raise ValueError(
                     f"episode {episode_index}: '{key}' has frames of shape {shape}, the feature {expected}"
+                )
+        for key in self.image_keys:
+            if np.asarray(columns[key]).dtype != np.uint8:
+                raise ValueError(
+                    f"episode {episode_index}: image feature '{key}' must be uint8 frames, got {np.asarray(columns[key]).dtype}"
                 )
         return next(iter(lengths.values()))
 

@@ -130,6 +130,8 @@ def test_bad_input_is_refused_with_the_reason(tmp_path):
         writer.add_episode({**ep, "observation.velocity": ep["action"]}, "play")
     with pytest.raises(ValueError, match="frames of shape"):
         writer.add_episode({**ep, "action": ep["observation.state"]}, "play")
+    with pytest.raises(ValueError, match="must be uint8"):
+        writer.add_episode({**ep, "observation.image": ep["observation.image"].astype(np.float32)}, "play")
     with pytest.raises(ValueError, match="lacks 'action'"):
         writer.add_episode({k: v for k, v in ep.items() if k != "action"}, "play")
     writer.add_episode(ep, "play")  # nothing was written by the refused calls
