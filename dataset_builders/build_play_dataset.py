@@ -11,8 +11,9 @@ build rerun with the same command resumes there, losing at most the episodes in 
 from the staging folder in episode order by ``DirectEpisodeWriter`` (``--writer direct``, the default: whole episodes
 from memory, LeRobot's layout, schema and metadata code, 2.2x faster than LeRobot's per-frame recording writer, the
 same frames and statistics); with ``--workers`` >= 2 it writes while the workers simulate (the default build is 2.0x
-the simulate-then-write one end to end, ``eval.bench_play_builder``). ``--writer lerobot`` (and ``--videos``) writes through LeRobot's own ``add_frame`` / ``save_episode``
-after the simulation, by ``--workers`` processes on contiguous shards merged with LeRobot's ``aggregate_datasets``.
+the simulate-then-write one end to end, ``eval.bench_play_builder``). ``--writer lerobot`` (and ``--videos``) writes
+through LeRobot's own ``add_frame`` / ``save_episode`` after the simulation, by ``--workers`` processes on contiguous
+shards merged with LeRobot's ``aggregate_datasets``.
 An interrupted writing is redone from the staged episodes; an existing output is never overwritten.
 
 The dataset carries no task label. Which tasks each episode happened to achieve (by the simulator's
@@ -182,9 +183,8 @@ class BackgroundSimulation:
     def _simulate(self) -> None:
         start = time.perf_counter()
         try:
-            jobs = self.pool.imap_unordered(
-                _generate, self.todo
-            )  # in index order, so the writer rarely waits
+            # the jobs go out in index order, so the writer, which takes them in that order, rarely waits
+            jobs = self.pool.imap_unordered(_generate, self.todo)
             for _ in tqdm(jobs, total=len(self.todo), desc="simulating", unit="ep", position=1):
                 pass
         except BaseException as error:  # handed to the writing thread by wait()

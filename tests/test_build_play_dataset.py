@@ -177,6 +177,28 @@ def test_build_writing_while_simulating_resumes_after_a_kill(tmp_path, monkeypat
     )
 
 
+def test_the_writer_learns_of_a_failed_or_finished_simulation(tmp_path):
+    """BackgroundSimulation.wait: a staged episode returns at once; a simulation that failed is raised with its
+    cause; one that ended without the episode names the missing file (the writer never waits forever)."""
+    import threading
+
+    from dataset_builders.build_play_dataset import BackgroundSimulation
+
+    staged = tmp_path / "episode_000000.npz"
+    staged.write_bytes(b"")
+    simulation = BackgroundSimulation(argparse.Namespace(workers=2), todo=[])
+    simulation.thread = threading.Thread(target=lambda: None)
+    simulation.thread.start()
+    simulation.thread.join()
+    simulation.wait(staged)
+    with pytest.raises(FileNotFoundError, match="episode_000001.npz' was never staged"):
+        simulation.wait(tmp_path / "episode_000001.npz")
+    simulation.error = OSError("EGL context lost")
+    with pytest.raises(RuntimeError, match="stopped before staging 'episode_000001.npz'") as raised:
+        simulation.wait(tmp_path / "episode_000001.npz")
+    assert isinstance(raised.value.__cause__, OSError)
+
+
 def test_videos_need_lerobots_writer(tmp_path):
     with pytest.raises(SystemExit):
         main(["--out", str(tmp_path / "v"), *ARGS, "--videos", "--writer", "direct"])
