@@ -27,6 +27,7 @@ from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from lerobot_vip.embedding_library import KnnK
 from lerobot_vip.envs.tabletop import tabletop_env
+from lerobot_vip.episode_values import check_value_guidance
 
 TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 ENDINGS: list[dict[str, bool]] = []
@@ -53,11 +54,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--k", type=int, default=None)
     parser.add_argument("--tasks", nargs="+", default=list(TASKS))
+    parser.add_argument(
+        "--value-guidance", type=float, default=None, help="override the checkpoint's --policy.value_guidance"
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
     _record_endings()
-    saved = SavedPolicy(args.checkpoint)
+    overrides = {}
+    if args.value_guidance is not None:
+        check_value_guidance(args.value_guidance, "scripts.cross_task_probe --value-guidance: ViPConfig")
+        overrides["value_guidance"] = args.value_guidance
+    saved = SavedPolicy(args.checkpoint, overrides)
     retrieval = saved.retrieval
     if retrieval is None:
         raise SystemExit(f"'{args.checkpoint}' is a {saved.config.type} policy: pass a ViP checkpoint.")
@@ -85,6 +93,7 @@ def main() -> None:
                 "checkpoint": str(args.checkpoint),
                 "variant": args.variant,
                 "k": k,
+                "value_guidance": saved.config.value_guidance,
                 "episodes": args.episodes,
                 "seeds": f"{EVAL_SEED}..{EVAL_SEED + args.episodes - 1}",
                 "success_by_conditioning": rows,
