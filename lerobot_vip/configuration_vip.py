@@ -270,8 +270,12 @@ class ViPConfig(PreTrainedConfig):
         return None
 
     @property
-    def action_delta_indices(self) -> list[int]:
-        return list(range(self.chunk_size))
+    def action_delta_indices(self) -> list[int] | None:
+        # chunk_size 1 (the paper's, the default): no delta query, so LeRobotDataset reads the frame's own
+        # action with its row, (A,) instead of (1, A) (the model adds the chunk axis; offset 0 is never padded,
+        # so the loss is the same). LeRobot's delta query costs ~3/4 of a sample's loading time (8 -> 2 ms a
+        # sample on the 10,000-episode play library), and training ViP on these 2 cores is bound by loading.
+        return None if self.chunk_size == 1 else list(range(self.chunk_size))
 
     @property
     def reward_delta_indices(self) -> None:

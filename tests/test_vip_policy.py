@@ -327,3 +327,33 @@ def test_random_shift_crops_a_padded_copy_at_each_images_own_offset():
         windows = [padded[i, :, y : y + 10, x : x + 12] for y in range(5) for x in range(5)]
         assert any(torch.equal(shifted[i], win) for win in windows)
     assert not torch.equal(shifted, images)  # 6 images, 25 offsets each: not all at the centre
+
+
+def test_one_step_chunks_are_loaded_without_lerobots_delta_query(tiny_dataset):
+    """chunk_size 1 asks LeRobot for no action deltas (the faster loading path): the frame's own action comes
+    with its row, (A,) instead of (1, A) and without ``action_is_pad``, and the loss is the same."""
+    from conftest import vip_config_for_dataset
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from torch.utils.data import default_collate
+
+    config = vip_config_for_dataset(tiny_dataset, design="paper", time_input=False)
+    assert config.chunk_size == 1 and resolve_delta_timestamps(config, tiny_dataset.meta) is None
+    chunked = make_config(chunk_size=4, n_action_steps=4)
+    assert resolve_delta_timestamps(chunked, tiny_dataset.meta)["action"] == [
+        i / tiny_dataset.meta.fps for i in range(4)
+    ]
+
+    root, repo_id = tiny_dataset.root, tiny_dataset.repo_id
+    plain = LeRobotDataset(repo_id, root=root)  # what lerobot-train builds for chunk_size 1 now
+    queried = LeRobotDataset(repo_id, root=root, delta_timestamps={"action": [0.0]})  # what it built before
+    rows = list(range(0, len(plain), 3))
+    a_dim = plain.meta.features["action"]["shape"][0]
+    plain_batch = default_collate([plain[i] for i in rows])
+    queried_batch = default_collate([queried[i] for i in rows])
+    assert plain_batch["action"].shape == (len(rows), a_dim)
+    assert queried_batch["action"].shape == (len(rows), 1, a_dim) and "action_is_pad" not in plain_batch
+    torch.testing.assert_close(plain_batch["action"], queried_batch["action"][:, 0], rtol=0, atol=0)
+    torch.manual_seed(0)
+    policy = ViPPolicy(config)
+    assert torch.equal(policy.forward(plain_batch)[0], policy.forward(queried_batch)[0])
