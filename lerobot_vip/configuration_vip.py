@@ -274,7 +274,8 @@ class ViPConfig(PreTrainedConfig):
         # chunk_size 1 (the paper's, the default): no delta query, so LeRobotDataset reads the frame's own
         # action with its row, (A,) instead of (1, A) (the model adds the chunk axis; offset 0 is never padded,
         # so the loss is the same). LeRobot's delta query costs ~3/4 of a sample's loading time (8 -> 2 ms a
-        # sample on the 10,000-episode play library), and training ViP on these 2 cores is bound by loading.
+        # sample on the 10,000-episode play library): on 2 cores its data worker took a core from the update
+        # (lerobot-train 1.2x faster without it; docs/policy_ceiling.md, "Training speed").
         return None if self.chunk_size == 1 else list(range(self.chunk_size))
 
     @property
