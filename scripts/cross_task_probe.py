@@ -81,7 +81,7 @@ def main() -> None:
             conditioning = retrieval.conditioning_for_rows(torch.as_tensor(library_rows))
             saved.rollout(task, args.variant, 1, EVAL_SEED + i, conditioning)
         endings = ENDINGS[start:]
-        rows[name] = {t: float(np.mean([e[t] for e in endings])) for t in args.tasks}
+        rows[name] = {t: float(np.mean([e[t] for e in endings])) for t in endings[0]}  # all six tests
         done = "  ".join(f"{t} {100 * r:5.1f}%" for t, r in rows[name].items())
         print(f"{name:<28} ({len(endings)} episodes): {done}", flush=True)
     saved.close()
