@@ -90,7 +90,9 @@ class ViPConfig(PreTrainedConfig):
             e^r itself, the mean of the retrieved keys).
         value_key: the per-frame dataset feature whose trajectory is v^r (key/value design): the robot's own
             ``observation.state`` (default), or ``observation.environment_state``, the simulator's object
-            poses: a privileged value (no real robot has it) that serves as an upper reference only.
+            poses: a privileged value (no real robot has it) that serves as an upper reference only. Several
+            features joined by "+" are concatenated frame by frame (``observation.state+observation.environment_state``:
+            the plan and what it did to the scene).
         value_points: frames of the episode's ``value_key`` trajectory in v^r (key/value design; 2 = first
             and last frame, i.e. what changed).
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
@@ -326,10 +328,11 @@ class ViPConfig(PreTrainedConfig):
                 "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
                 "'observation.environment_state' with use_env_state=True) in the dataset."
             )
-        if self.design == "key_value" and self.value_key not in features:
+        missing = [key for key in self.value_keys if key not in features]
+        if self.design == "key_value" and missing:
             raise ValueError(
                 f"ViPConfig.design='key_value' reads each episode's value from its '{self.value_key}' trajectory "
-                f"(--policy.value_key), which the dataset does not provide ({sorted(features)})."
+                f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
         if self.output_features and ACTION not in self.output_features:
             raise ValueError(f"The ViP policy predicts '{ACTION}', which the dataset does not provide.")
@@ -347,9 +350,14 @@ class ViPConfig(PreTrainedConfig):
             keys.append(OBS_ENV_STATE)
         return keys
 
+    @property
+    def value_keys(self) -> tuple[str, ...]:
+        """The per-frame features of ``value_key`` ("a+b" -> ("a", "b")), concatenated in this order."""
+        return tuple(self.value_key.split("+"))
+
     def value_input_dim(self) -> int:
-        """V = value_points x the size of ``value_key``, the raw value v^r of the key/value design."""
-        return self.value_points * int(self.input_features[self.value_key].shape[-1])
+        """V = value_points x the summed size of the ``value_key`` features, the raw value v^r (key/value design)."""
+        return self.value_points * sum(int(self.input_features[k].shape[-1]) for k in self.value_keys)
 
     def state_input_dim(self) -> int:
         return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys) + int(self.time_input)

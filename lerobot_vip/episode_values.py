@@ -62,25 +62,30 @@ def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
 def episode_trajectories_from_dataset_root(
     root: str | Path, points: int, key: str = "observation.state"
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S)."""
+    """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S).
+    ``key`` may join several per-frame features with "+"; their frames are concatenated (S = the summed sizes)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     files = sorted(Path(root).glob("data/*/*.parquet"))
     if not files:
         raise FileNotFoundError(f"No data parquet files under '{root}/data': not a LeRobotDataset root.")
+    keys = key.split("+")
     tables = []
     for file in files:
-        if key not in pq.read_schema(file).names:
+        missing = [k for k in keys if k not in pq.read_schema(file).names]
+        if missing:
             raise KeyError(
-                f"The dataset at '{root}' has no '{key}' column, which the key/value design reads its values "
+                f"The dataset at '{root}' has no {missing} column, which the key/value design reads its values "
                 "from; use --policy.design=paper for a dataset without robot states."
             )
-        tables.append(pq.read_table(file, columns=["episode_index", "frame_index", key]))
+        tables.append(pq.read_table(file, columns=["episode_index", "frame_index", *keys]))
     table = pa.concat_tables(tables)
     episodes = table.column("episode_index").to_numpy()
     frames = table.column("frame_index").to_numpy()
-    states = np.stack(table.column(key).to_numpy(zero_copy_only=False)).astype(np.float32)
+    states = np.concatenate(
+        [np.stack(table.column(k).to_numpy(zero_copy_only=False)).astype(np.float32) for k in keys], axis=1
+    )  # (frames, S): the features side by side
     order = np.lexsort((frames, episodes))
     episodes, states = episodes[order], states[order]
     ids, starts = np.unique(episodes, return_index=True)

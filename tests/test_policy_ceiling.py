@@ -135,6 +135,16 @@ def test_key_value_checkpoint_carries_its_values_and_clock(key_value_checkpoint)
     step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
     episodes, raw = episode_trajectories_from_dataset_root(play, points=5)
     assert raw.shape == (8, 5 * 4)  # 5 frames x (end-effector xyz, gripper)
+    # a joined value_key: each frame's state, then its object poses (9: drawer, mug, faucet)
+    _, joined = episode_trajectories_from_dataset_root(
+        play, points=5, key="observation.state+observation.environment_state"
+    )
+    joined = joined.reshape(8, 5, 4 + 9)
+    torch.testing.assert_close(joined[:, :, :4].reshape(8, -1), raw)
+    _, poses = episode_trajectories_from_dataset_root(play, points=5, key="observation.environment_state")
+    torch.testing.assert_close(joined[:, :, 4:].reshape(8, -1), poses)
+    with pytest.raises(KeyError, match=r"no \['observation.bogus'\] column"):
+        episode_trajectories_from_dataset_root(play, points=5, key="observation.state+observation.bogus")
     torch.testing.assert_close(step.library.values, standardise(raw)[0])
     assert torch.equal(step.library.episode_index, episodes)
 

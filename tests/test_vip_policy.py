@@ -315,6 +315,19 @@ def test_key_value_value_key_must_be_a_dataset_feature():
         )
 
 
+def test_a_value_key_may_join_features_frame_by_frame():
+    config = make_config(
+        use_images=False, design="key_value", value_key=f"observation.state+{OBS_VIDEO_EMBEDDING}"
+    )
+    assert config.value_keys == ("observation.state", OBS_VIDEO_EMBEDDING)
+    assert config.value_input_dim() == config.value_points * (S + D)
+    assert ViPPolicy(config).model.value_encoder.in_dim == config.value_points * (S + D)
+    with pytest.raises(ValueError, match=r"does not provide \['observation.bogus'\]"):
+        ViPPolicy(
+            make_config(use_images=False, design="key_value", value_key="observation.state+observation.bogus")
+        )
+
+
 def test_random_shift_crops_a_padded_copy_at_each_images_own_offset():
     from lerobot_vip.modeling_vip import random_shift
 
