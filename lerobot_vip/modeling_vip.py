@@ -50,9 +50,9 @@ class ViPPolicy(PreTrainedPolicy):
         self.ema_model = copy.deepcopy(self.model).requires_grad_(False) if config.ema_decay > 0 else None
         if self.ema_model is not None:
             self.register_buffer("ema_updates", torch.zeros((), dtype=torch.long))
-        self._encoder_for_bundle = (
-            None  # f_theta, loaded once for the checkpoint's copy (checkpoint_encoder.py)
-        )
+        # f_theta, loaded once for the checkpoints' copies (checkpoint_encoder.py); held in a dict, since a
+        # module attribute would register it as a submodule and put its weights into the policy's own
+        self._encoder_for_bundle: dict[str, nn.Module] = {}
         if config.pretrained_path:
             # A loaded checkpoint: lets CLI overrides (--policy.prompt_set=...) reach its saved preprocessor,
             # with the checkpoint's own copy of the encoder in place of the training machine's encoder_path.
@@ -88,9 +88,10 @@ class ViPPolicy(PreTrainedPolicy):
     def _save_pretrained(self, save_directory, state_dict=None) -> None:
         """LeRobot's save (config + weights), plus a copy of the video encoder f_theta (checkpoint_encoder.py)."""
         super()._save_pretrained(save_directory, state_dict=state_dict)
-        if self.config.encoder_path:
-            self._encoder_for_bundle = bundle_encoder(
-                self.config.encoder_path, save_directory, self._encoder_for_bundle
+        path = self.config.encoder_path
+        if path:
+            self._encoder_for_bundle[path] = bundle_encoder(
+                path, save_directory, self._encoder_for_bundle.get(path)
             )
 
     def get_optim_params(self) -> dict:

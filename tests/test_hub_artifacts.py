@@ -96,6 +96,22 @@ def test_a_checkpoint_carries_its_encoder_and_runs_without_the_training_path(
     assert policy.config.encoder_path == str(encoder_copy)  # the config still says where it came from
 
 
+def test_later_checkpoints_keep_the_encoder_out_of_the_policy_weights(tmp_path, embedded, encoder_dir):
+    """Every checkpoint after the first once carried f_theta's weights inside model.safetensors too (the
+    bundling cache was a registered submodule), and loading them warned of unexpected keys."""
+    from conftest import train_tiny_vip
+    from lerobot.policies.factory import get_policy_class
+    from safetensors import safe_open
+
+    checkpoint = train_tiny_vip(embedded.repo_id, embedded.root, encoder_dir, tmp_path / "train", steps=2)
+    policy = get_policy_class("vip").from_pretrained(checkpoint)
+    for name in ("first", "second"):
+        policy.save_pretrained(tmp_path / name)
+        with safe_open(tmp_path / name / "model.safetensors", "pt") as weights:
+            assert {key.split(".")[0] for key in weights.keys()} == {"model"}
+        assert (tmp_path / name / BUNDLED_ENCODER_DIR / "config.json").is_file()
+
+
 # --- the Hub push and load paths, against a local stand-in of the Hub API ------------------------------------
 class LocalHub:
     """The Hub API surface the push paths use (create_repo, upload_folder, upload_file, tags, card validation),
