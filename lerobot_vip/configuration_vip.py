@@ -50,6 +50,10 @@ class ViPConfig(PreTrainedConfig):
         image_shift: training-time random-shift augmentation (DrQ): images are padded by this many pixels
             (edge replicated) and randomly cropped back; 0 turns it off.
         hidden_dim / n_hidden_layers: the MLP trunk over [image features, state, embedding].
+        film_conditioning: also modulate every trunk layer by the conditioning (FiLM, Perez et al. 2018, as
+            RT-1 and BC-Z condition on their task): h <- h (1 + gamma_l(c)) + beta_l(c) after each LayerNorm,
+            gamma_l, beta_l linear in c (the embedding, or the value code) and zero-initialised, so training
+            starts from the concatenation-only network; the conditioning stays concatenated to the input too.
         embedding_dropout: dropout on the video embedding during training (robustness to translated
             embeddings, which are means of k neighbours and so lie off the training points).
         log_std_min / log_std_max: bounds on the Gaussian head's log standard deviation.
@@ -147,6 +151,7 @@ class ViPConfig(PreTrainedConfig):
     image_shift: int = 0
     hidden_dim: int = 256
     n_hidden_layers: int = 3
+    film_conditioning: bool = False
     embedding_dropout: float = 0.0
     log_std_min: float = -5.0
     log_std_max: float = 2.0

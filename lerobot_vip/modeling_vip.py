@@ -252,6 +252,17 @@ class ViPModel(nn.Module):
             layers += [nn.Linear(in_dim, config.hidden_dim), nn.LayerNorm(config.hidden_dim), nn.Mish()]
             in_dim = config.hidden_dim
         self.trunk = nn.Sequential(*layers)
+        # FiLM (film_conditioning): per trunk layer l, (gamma_l, beta_l) = W_l c, zero-initialised
+        self.film = (
+            nn.ModuleList(
+                nn.Linear(conditioning_dim, 2 * config.hidden_dim) for _ in range(config.n_hidden_layers)
+            )
+            if config.film_conditioning
+            else None
+        )
+        for film in self.film or []:
+            nn.init.zeros_(film.weight)
+            nn.init.zeros_(film.bias)
         self.embedding_dropout = nn.Dropout(config.embedding_dropout)
         self.components = config.action_components
         out_dim = config.chunk_size * self.components * self.action_dim
@@ -279,8 +290,9 @@ class ViPModel(nn.Module):
             if self.training and self.config.image_shift > 0:
                 images = random_shift(images, self.config.image_shift)
             parts.append(self.image_encoders[key.replace(".", "_")](images))
-        parts.append(self.embedding_dropout(conditioning))
-        h = self.trunk(torch.cat(parts, dim=-1))
+        conditioning = self.embedding_dropout(conditioning)
+        parts.append(conditioning)
+        h = self._trunk(torch.cat(parts, dim=-1), conditioning)
         b, chunk, m = h.shape[0], self.config.chunk_size, self.components
         mean = self.mean_head(h).view(b, chunk, m, self.action_dim)
         log_std = self.log_std_head(h).view(b, chunk, m, self.action_dim)
@@ -293,6 +305,19 @@ class ViPModel(nn.Module):
             else mean.new_zeros(b, chunk, 1)
         )
         return mean, log_std, logits
+
+    def _trunk(self, x: Tensor, conditioning: Tensor) -> Tensor:
+        """The MLP trunk (B, in) -> (B, hidden); with FiLM each layer's normalised features are modulated by the
+        conditioning c (B, C): h (1 + gamma_l(c)) + beta_l(c), before the activation."""
+        if self.film is None:
+            return self.trunk(x)
+        modules = list(self.trunk)
+        for layer, (linear, norm, activation) in enumerate(
+            zip(modules[0::3], modules[1::3], modules[2::3], strict=True)
+        ):
+            gamma, beta = self.film[layer](conditioning).chunk(2, dim=-1)  # (B, hidden) each
+            x = activation(norm(linear(x)) * (1 + gamma) + beta)
+        return x
 
     def _value_code(self, batch: dict[str, Tensor]) -> Tensor:
         """g_psi(v^r) (B, value_dim) of the key/value design."""

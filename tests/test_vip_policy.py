@@ -71,6 +71,23 @@ def test_forward_backward_reduces_loss(use_images, chunk_size):
     assert {"nll", "action_mse", "mean_std"} <= set(info)
 
 
+def test_film_starts_as_the_concatenation_network_and_learns_its_modulation():
+    torch.manual_seed(0)
+    plain = ViPPolicy(make_config(use_images=False))
+    film = ViPPolicy(make_config(use_images=False, film_conditioning=True))
+    missing, unexpected = film.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and missing and all(key.startswith("model.film.") for key in missing)
+    batch = make_batch(use_images=False)
+    torch.testing.assert_close(
+        film.forward(batch)[0], plain.forward(batch)[0]
+    )  # gamma = beta = 0 at the start
+    film.forward(batch)[0].backward()
+    assert all(layer.weight.grad.abs().sum() > 0 for layer in film.model.film)
+    with torch.no_grad():  # a modulation that depends on c changes what the trunk computes
+        film.model.film[0].weight.normal_()
+    assert not torch.allclose(film.forward(batch)[0], plain.forward(batch)[0])
+
+
 def test_forward_does_not_mutate_the_batch():
     policy = ViPPolicy(make_config(chunk_size=2, n_action_steps=2))
     batch = make_batch(chunk_size=2)
