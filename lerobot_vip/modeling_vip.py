@@ -34,6 +34,9 @@ from lerobot_vip.episode_values import OBS_EPISODE_VALUE
 TIMESTAMP = "timestamp"  # seconds since the episode started (LeRobotDataset frames; the policy's clock)
 
 
+STALE_ENCODER_COPY = "_encoder_for_bundle"  # f_theta's weights in older checkpoints' model.safetensors
+
+
 class ViPPolicy(PreTrainedPolicy):
     """Video-conditioned policy (Chane-Sane, Schmid, Laptev, ICRA 2023), LeRobot interface."""
 
@@ -93,6 +96,21 @@ class ViPPolicy(PreTrainedPolicy):
             self._encoder_for_bundle[path] = bundle_encoder(
                 path, save_directory, self._encoder_for_bundle.get(path)
             )
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        """LeRobot's weight loading, less the copy of f_theta that checkpoints written before the bundling fix
+        carry inside model.safetensors (``_encoder_for_bundle.*``, also in ``video_encoder/``): dropped, so
+        loading them names no unexpected keys."""
+        from lerobot.policies.utils import log_model_loading_keys
+        from lerobot.utils.device_utils import resolve_safetensors_device
+        from safetensors.torch import load_file
+
+        state = load_file(model_file, device=resolve_safetensors_device(map_location))
+        state = {key: value for key, value in state.items() if not key.startswith(f"{STALE_ENCODER_COPY}.")}
+        missing, unexpected = model.load_state_dict(state, strict=strict)
+        log_model_loading_keys(missing, unexpected)
+        return model
 
     def get_optim_params(self) -> dict:
         return self.model.parameters()

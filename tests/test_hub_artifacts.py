@@ -2,6 +2,7 @@
 retrieval refuse another encoder, and a checkpoint carries its encoder, so it runs where the training
 machine's encoder path does not exist."""
 
+import logging
 import shutil
 from pathlib import Path
 
@@ -110,6 +111,26 @@ def test_later_checkpoints_keep_the_encoder_out_of_the_policy_weights(tmp_path, 
         with safe_open(tmp_path / name / "model.safetensors", "pt") as weights:
             assert {key.split(".")[0] for key in weights.keys()} == {"model"}
         assert (tmp_path / name / BUNDLED_ENCODER_DIR / "config.json").is_file()
+
+
+def test_an_older_checkpoint_with_the_encoder_in_its_weights_loads_without_unexpected_keys(
+    tmp_path, embedded, encoder_dir, caplog
+):
+    from conftest import train_tiny_vip
+    from lerobot.policies.factory import get_policy_class
+    from safetensors.torch import load_file, save_file
+
+    from lerobot_vip.modeling_vip import STALE_ENCODER_COPY
+
+    checkpoint = train_tiny_vip(embedded.repo_id, embedded.root, encoder_dir, tmp_path / "train", steps=2)
+    weights = load_file(checkpoint / "model.safetensors")
+    stale = {**weights, f"{STALE_ENCODER_COPY}.projection.net.0.weight": torch.ones(2, 3)}
+    save_file(stale, checkpoint / "model.safetensors")
+    with caplog.at_level(logging.WARNING):
+        policy = get_policy_class("vip").from_pretrained(checkpoint)
+    assert "Unexpected key" not in caplog.text
+    for key, value in policy.state_dict().items():
+        torch.testing.assert_close(value, weights[key])
 
 
 # --- the Hub push and load paths, against a local stand-in of the Hub API ------------------------------------
