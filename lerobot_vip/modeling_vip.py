@@ -330,10 +330,10 @@ class ViPModel(nn.Module):
         if self.film is None:
             return self.trunk(x)
         modules = list(self.trunk)
-        for layer, (linear, norm, activation) in enumerate(
-            zip(modules[0::3], modules[1::3], modules[2::3], strict=True)
+        for linear, norm, activation, film in zip(
+            modules[0::3], modules[1::3], modules[2::3], self.film, strict=True
         ):
-            gamma, beta = self.film[layer](conditioning).chunk(2, dim=-1)  # (B, hidden) each
+            gamma, beta = film(conditioning).chunk(2, dim=-1)  # (B, hidden) each
             x = activation(norm(linear(x)) * (1 + gamma) + beta)
         return x
 
