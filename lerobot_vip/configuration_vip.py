@@ -123,6 +123,11 @@ class ViPConfig(PreTrainedConfig):
             label, but it reads the simulator's object poses, which a real robot would need an object tracker for).
         scene_change_dims: which dimensions of ``observation.environment_state`` the scene change compares (empty:
             all); TableTop: (0, 1, 2, 7, 8), the mug's position, the drawer and the faucet, not the mug's quaternion.
+        plan_lookahead: frames Delta (key/value design, value_key = observation.state): for each, the policy is
+            also handed where the conditioned plan puts the hand Delta frames from now, relative to where it is:
+            (v(t + Delta) - s_t) / sigma_s, v the aggregated value un-standardised to the state's units and
+            interpolated in time, s_t the state, sigma_s its dataset std. Following the plan becomes an input
+            instead of something the trunk must learn from a flat code (issue 9). Empty (default): off.
         ema_decay: an exponential moving average of the weights (Polyak averaging, as diffusion policies keep):
             0 turns it off; with beta = ema_decay > 0 every training step sets theta_ema <- beta_t theta_ema +
             (1 - beta_t) theta, beta_t = min(beta, (1 + t) / (10 + t)) (the usual warm-up), and inference runs
@@ -185,6 +190,7 @@ class ViPConfig(PreTrainedConfig):
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
     scene_change_dims: tuple[int, ...] = ()
+    plan_lookahead: tuple[int, ...] = ()
     ema_decay: float = 0.0
 
     # Training presets
@@ -262,6 +268,17 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.ema_decay must be in [0, 1) (0 = no moving average of the weights), got {self.ema_decay}."
             )
+        if self.plan_lookahead:
+            if any(delta < 1 for delta in self.plan_lookahead):
+                raise ValueError(
+                    f"ViPConfig.plan_lookahead lists frames ahead, each >= 1; got {list(self.plan_lookahead)}."
+                )
+            if self.design != "key_value" or self.value_key != OBS_STATE or not self.time_input:
+                raise ValueError(
+                    "ViPConfig.plan_lookahead reads the plan at t + Delta in the state's units: it needs "
+                    f"design='key_value', value_key='{OBS_STATE}' and time_input=True (got design={self.design!r}, "
+                    f"value_key={self.value_key!r}, time_input={self.time_input})."
+                )
         if self.image_shift < 0:
             raise ValueError(f"ViPConfig.image_shift must be >= 0 pixels, got {self.image_shift}.")
         if len(self.image_channels) == 0:
@@ -365,7 +382,17 @@ class ViPConfig(PreTrainedConfig):
         return self.value_points * sum(int(self.input_features[k].shape[-1]) for k in self.value_keys)
 
     def state_input_dim(self) -> int:
-        return sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys) + int(self.time_input)
+        """Vector inputs of the trunk besides the conditioning: the state keys, the clock, the plan lookaheads."""
+        lookahead = (
+            len(self.plan_lookahead) * int(self.input_features[OBS_STATE].shape[-1])
+            if self.plan_lookahead
+            else 0
+        )
+        return (
+            sum(int(self.input_features[k].shape[-1]) for k in self.used_state_keys)
+            + int(self.time_input)
+            + lookahead
+        )
 
     def read_clock_from_dataset(self, dataset_meta) -> None:
         """fps and episode_horizon from a LeRobotDatasetMetadata (for ``time_input``), where not set."""

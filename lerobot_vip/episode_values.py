@@ -122,6 +122,27 @@ def standardise(values: torch.Tensor, eps: float = 1e-6) -> tuple[torch.Tensor, 
     return (values - mean) / std, mean, std
 
 
+def plan_statistics(dataset_meta, points: int, key: str = "observation.state") -> dict[str, torch.Tensor]:
+    """What ``plan_lookahead`` needs to read a standardised value in the state's units, from the training dataset:
+    the library's value mean and std (V,) (as ``standardise`` computes them for the library's values) and the
+    dataset's ``key`` statistics mean and std (S,) (those LeRobot's normaliser applies to the state)."""
+    _, values = episode_trajectories_from_dataset_root(dataset_meta.root, points, key)
+    _, value_mean, value_std = standardise(values)
+    stats = (dataset_meta.stats or {}).get(key)
+    if stats is None or "mean" not in stats or "std" not in stats:
+        raise KeyError(
+            f"The dataset at '{dataset_meta.root}' has no mean/std statistics of '{key}' in meta/stats.json, "
+            "which plan_lookahead needs; recompute its statistics (LeRobot's compute_stats)."
+        )
+    as_tensor = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32).reshape(-1)  # noqa: E731
+    return {
+        "value_mean": value_mean.float(),
+        "value_std": value_std.float(),
+        "state_mean": as_tensor(stats["mean"]),
+        "state_std": as_tensor(stats["std"]),
+    }
+
+
 def medoid_row(keys: torch.Tensor, rows: torch.Tensor) -> int:
     """The row among ``rows`` whose key is most similar (dot product of the given, already normalised keys) to
     the mean of their keys. keys: (N, D); rows: (k,) -> one row index."""

@@ -24,7 +24,7 @@ from collections import deque
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from lerobot_vip.checkpoint_encoder import bundle_encoder, bundled_encoder_dir
@@ -48,7 +48,14 @@ class ViPPolicy(PreTrainedPolicy):
         config.validate_features()
         config.read_clock_from_dataset(dataset_meta)
         self.config = config
-        self.model = ViPModel(config)
+        plan_stats = None
+        if (
+            config.plan_lookahead and dataset_meta is not None
+        ):  # training: from the dataset; loading: the weights'
+            from lerobot_vip.episode_values import plan_statistics
+
+            plan_stats = plan_statistics(dataset_meta, config.value_points, config.value_key)
+        self.model = ViPModel(config, plan_stats)
         # theta_ema (ViPConfig.ema_decay): a frozen copy that follows the trained weights; inference runs it
         self.ema_model = copy.deepcopy(self.model).requires_grad_(False) if config.ema_decay > 0 else None
         if self.ema_model is not None:
@@ -240,11 +247,70 @@ class ViPValueEncoder(nn.Module):
         return self.net(value)
 
 
+class ViPPlanLookahead(nn.Module):
+    """Where the conditioned plan puts the hand Delta frames from now, relative to the hand (``plan_lookahead``).
+
+    v: the aggregated value, standardised (B, V = P * S) or k of them concatenated (B, k * V) (code_mean: their
+    mean plan is read); s_t: the normalised state (B, S); t: frames since the episode started (B, 1). The value is
+    un-standardised with the library's mean/std, read as P points spread evenly over the episode horizon H, and
+    interpolated at t + Delta (held at the last point past the end):
+
+        out = (v(t + Delta) - s_t) / sigma_s for each Delta -> (B, len(Delta) * S), in the state's normalised units.
+
+    The statistics are buffers, filled from the training dataset (``episode_values.plan_statistics``) and saved
+    with the weights; a loaded checkpoint gets them from its model.safetensors.
+    """
+
+    def __init__(self, lookahead: tuple[int, ...], points: int, horizon: int, state_dim: int, stats=None):
+        super().__init__()
+        self.lookahead, self.points, self.horizon, self.state_dim = (
+            tuple(lookahead),
+            points,
+            horizon,
+            state_dim,
+        )
+        value_dim = points * state_dim
+        for name, size, fill in (
+            ("value_mean", value_dim, 0.0), ("value_std", value_dim, 1.0),
+            ("state_mean", state_dim, 0.0), ("state_std", state_dim, 1.0),
+        ):  # fmt: skip
+            tensor = torch.full((size,), fill) if stats is None else stats[name].float().reshape(-1)
+            if tensor.shape != (size,):
+                raise ValueError(
+                    f"plan_lookahead's {name} has shape {tuple(tensor.shape)}, expected ({size},)."
+                )
+            self.register_buffer(name, tensor.clone())
+        # 1 once real statistics are in (from the dataset, or loaded with a checkpoint's weights)
+        self.register_buffer("has_statistics", torch.tensor(stats is not None))
+
+    def forward(self, value: Tensor, state: Tensor, frames: Tensor) -> Tensor:
+        if not bool(self.has_statistics):
+            raise RuntimeError(
+                "plan_lookahead has no plan or state statistics: make the policy from its training dataset "
+                "(ViPPolicy(config, dataset_meta=...), as lerobot-train does) or load a trained checkpoint."
+            )
+        b, v = value.shape[0], self.value_mean.shape[0]
+        plan = value.reshape(b, -1, v).mean(1) * self.value_std + self.value_mean  # (B, V), the state's units
+        plan = plan.reshape(b, self.points, self.state_dim)  # (B, P, S)
+        eps = 1e-8  # LeRobot's normaliser: (x - mean) / (std + eps)
+        hand = state * (self.state_std + eps) + self.state_mean  # (B, S), un-normalised
+        outputs = []
+        for delta in self.lookahead:
+            # the plan's point index at frame t + Delta: P points over frames 0 .. H - 1
+            u = ((frames.reshape(b) + delta) / max(self.horizon - 1, 1)).clamp(0, 1) * (self.points - 1)
+            lower = u.floor().long().clamp(max=self.points - 2)  # (B,)
+            w = (u - lower)[:, None]  # (B, 1)
+            rows = torch.arange(b, device=value.device)
+            point = plan[rows, lower] * (1 - w) + plan[rows, lower + 1] * w  # (B, S)
+            outputs.append((point - hand) / (self.state_std + eps))
+        return torch.cat(outputs, dim=-1)
+
+
 class ViPModel(nn.Module):
     """The network behind :class:`ViPPolicy`: inputs dict -> a mixture of M = action_components Gaussians,
     (mean, log_std, logits): (B, chunk, M, A), (B, chunk, M, A), (B, chunk, M) (logits all 0 when M = 1)."""
 
-    def __init__(self, config: ViPConfig):
+    def __init__(self, config: ViPConfig, plan_stats: dict[str, Tensor] | None = None):
         super().__init__()
         self.config = config
         self.image_keys = config.used_image_keys
@@ -261,6 +327,18 @@ class ViPModel(nn.Module):
         self.value_encoder = (
             ViPValueEncoder(config.value_input_dim(), config.hidden_dim, config.value_dim)
             if self.key_value
+            else None
+        )
+        # the plan's next points relative to the hand (plan_lookahead; statistics from the training dataset)
+        self.plan_lookahead = (
+            ViPPlanLookahead(
+                tuple(config.plan_lookahead),
+                config.value_points,
+                config.episode_horizon,
+                int(config.input_features[OBS_STATE].shape[-1]),
+                plan_stats,
+            )
+            if config.plan_lookahead
             else None
         )
         conditioning_dim = config.value_dim if self.key_value else config.embedding_dim
@@ -303,6 +381,13 @@ class ViPModel(nn.Module):
         parts = [self._last_step(batch[key]) for key in self.state_keys]
         if self.config.time_input:
             parts.append(self._phase(batch))
+        if self.plan_lookahead is not None:
+            frames = self._phase(batch) * self.config.episode_horizon  # (B, 1) frames since the start
+            parts.append(
+                self.plan_lookahead(
+                    self._last_step(batch[OBS_EPISODE_VALUE]), self._last_step(batch[OBS_STATE]), frames
+                )
+            )
         for key in self.image_keys:
             images = self._last_step(batch[key], image=True)
             if self.training and self.config.image_shift > 0:
