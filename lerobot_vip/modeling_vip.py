@@ -7,6 +7,7 @@ prompt into the same key, so the policy never sees a human embedding.
 
     camera images (B, 3, H, W) ──> ViPImageEncoder (conv x4, spatial softmax) ──> (B, F) per camera ─┐
     observation.state (B, S) [+ environment_state] [+ t / T] ────────────────────────────────────────┤
+      [+ plan_lookahead: (v(t + Delta) - s_t) / sigma_s (B, S) per Delta, ViPPlanLookahead] ─────────┤
     observation.video_embedding e (B, D) ──> dropout (train) ───────────────────────────────────────┤
       (key/value design: observation.episode_value v (B, V) ──> ViPValueEncoder g_psi ──> (B, value_dim) instead)
                                                                                                       v
