@@ -253,8 +253,9 @@ class ViPPlanLookahead(nn.Module):
 
     v: the aggregated value, standardised (B, V = P * S) or k of them concatenated (B, k * V) (code_mean: their
     mean plan is read); s_t: the normalised state (B, S); t: frames since the episode started (B, 1). The value is
-    un-standardised with the library's mean/std, read as P points spread evenly over the episode horizon H, and
-    interpolated at t + Delta (held at the last point past the end):
+    un-standardised with the library's mean/std, read as P points spread evenly over the episode horizon H (exact
+    when every episode is H frames long, as TableTop play is), and interpolated at t + Delta (held at the last point
+    past the end):
 
         out = (v(t + Delta) - s_t) / sigma_s for each Delta -> (B, len(Delta) * S), in the state's normalised units.
 
