@@ -49,10 +49,9 @@ class ViPPolicy(PreTrainedPolicy):
         config.validate_features()
         config.read_clock_from_dataset(dataset_meta)
         self.config = config
+        # plan_lookahead's statistics: from the dataset in training, from the weights when loaded
         plan_stats = None
-        if (
-            config.plan_lookahead and dataset_meta is not None
-        ):  # training: from the dataset; loading: the weights'
+        if config.plan_lookahead and dataset_meta is not None:
             from lerobot_vip.episode_values import plan_statistics
 
             plan_stats = plan_statistics(dataset_meta, config.value_points, config.value_key)
@@ -265,12 +264,8 @@ class ViPPlanLookahead(nn.Module):
 
     def __init__(self, lookahead: tuple[int, ...], points: int, horizon: int, state_dim: int, stats=None):
         super().__init__()
-        self.lookahead, self.points, self.horizon, self.state_dim = (
-            tuple(lookahead),
-            points,
-            horizon,
-            state_dim,
-        )
+        self.lookahead = tuple(lookahead)
+        self.points, self.horizon, self.state_dim = points, horizon, state_dim
         value_dim = points * state_dim
         for name, size, fill in (
             ("value_mean", value_dim, 0.0), ("value_std", value_dim, 1.0),
@@ -381,10 +376,12 @@ class ViPModel(nn.Module):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         conditioning = self._value_code(batch) if self.key_value else self._embedding(batch)
         parts = [self._last_step(batch[key]) for key in self.state_keys]
-        if self.config.time_input:
-            parts.append(self._phase(batch))
+        # t / T (B, 1); plan_lookahead needs the clock (its config refuses time_input=False)
+        phase = self._phase(batch) if self.config.time_input else None
+        if phase is not None:
+            parts.append(phase)
         if self.plan_lookahead is not None:
-            frames = self._phase(batch) * self.config.episode_horizon  # (B, 1) frames since the start
+            frames = phase * self.config.episode_horizon  # (B, 1) frames since the start
             parts.append(
                 self.plan_lookahead(
                     self._last_step(batch[OBS_EPISODE_VALUE]), self._last_step(batch[OBS_STATE]), frames
