@@ -23,21 +23,44 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo``), or the platform's processor string where there is none: float
-    kernels, and so trained weights, may differ between CPU models."""
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The CPU's model name with its family and model numbers (``/proc/cpuinfo``: ``AMD EPYC, family 25 model
+    1``), or the platform's processor string where there is none. Float kernels, and so trained weights, differ
+    between CPU models, and cloud machines often report only a masked name ("AMD EPYC") for several of them."""
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
+        fields: dict[str, str] = {}
+        for line in cpuinfo.read_text().splitlines():
+            if not line.strip():
+                break  # the first processor's block is enough
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+        if "model name" in fields:
+            numbers = (
+                f", family {fields['cpu family']} model {fields['model']}"
+                if "cpu family" in fields and "model" in fields
+                else ""
+            )
+            return fields["model name"] + numbers
     except OSError:
         pass
     return platform.processor() or "unknown CPU"
 
 
+def torch_cpu_capability() -> str | None:
+    """The vector instruction set torch's CPU kernels dispatch to here ("AVX2", "AVX512", ...), None without
+    torch: two machines with the same CPU name but another capability train other weights from one seed."""
+    try:
+        import torch
+    except ImportError:
+        return None
+    return torch.backends.cpu.get_cpu_capability()
+
+
 def machine() -> str:
-    """This machine in words: ``x86_64, 2 cores (AMD EPYC)``."""
-    return f"{platform.machine()}, {os.cpu_count()} cores ({cpu_model()})"
+    """This machine in words: ``x86_64, 2 cores (AMD EPYC, family 25 model 1; torch AVX2)``."""
+    capability = torch_cpu_capability()
+    kernels = f"; torch {capability}" if capability else ""
+    return f"{platform.machine()}, {os.cpu_count()} cores ({cpu_model()}{kernels})"
 
 
 def provenance(module: str, argv: list[str] | None = None) -> dict:
