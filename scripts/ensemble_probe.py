@@ -9,8 +9,9 @@ network is replaced, in this process only, by the members acting together:
     mu_ens(s, v) = (1 / N) sum_n mu_n(s, v)        mu_n the n-th checkpoint's Gaussian mean (B, chunk, 1, A)
 
 (one Gaussian per step, ``action_components`` 1, so the ensemble's action is the mean of the members'). Every
-member must have been trained on the same play dataset (the same normalisation statistics and library values:
-checked). Conditions, draws and evaluation seeds are eval.policy_ceiling's own (``evaluate_checkpoint``), so
+member must have been trained on the same play dataset (the same normalisation statistics and library values;
+checked by the dataset root in each ``train_config.json``). Checkpoints of one run at other steps make a snapshot
+ensemble. Conditions, draws and evaluation seeds are eval.policy_ceiling's own (``evaluate_checkpoint``), so
 every row is comparable with its single-checkpoint rows.
 
     PYTHONPATH=. python -m scripts.ensemble_probe --checkpoints A/pretrained_model B/pretrained_model ... \
@@ -49,8 +50,14 @@ class MeanOfMembers(nn.Module):
 
 
 def _dataset_root(checkpoint: Path) -> str:
+    """The play dataset a checkpoint was trained on (its ``train_config.json``, saved by ``lerobot-train``)."""
     train_config = checkpoint / "train_config.json"
-    return json.loads(train_config.read_text())["dataset"]["root"] if train_config.is_file() else "?"
+    if not train_config.is_file():
+        raise SystemExit(
+            f"'{train_config}' is missing: pass the pretrained_model folders that lerobot-train saved, so the probe "
+            "can check that every member trained on the same play dataset."
+        )
+    return json.loads(train_config.read_text())["dataset"]["root"]
 
 
 def _patch(checkpoints: list[Path]) -> None:
