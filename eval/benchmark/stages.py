@@ -248,10 +248,10 @@ def lerobot_dataset(
         sys.executable, "-m", "dataset_builders.build_play_dataset", "--out", str(path), "--variant", str(variant),
         "--episodes", str(episodes), "--workers", "2", "--seed", str(seed), "--image-size", str(image_size),
         "--behaviour", behaviour,
-        # LeRobot's recording writer, as for every dataset of the full run so far: the direct writer stores the same
-        # frames and statistics in other PNG bytes, so its data digests (data_digests.json) could not tell a dataset
-        # rebuilt on another machine from the one recorded. To be lifted with the next full run.
-        "--writer", "lerobot",
+        # the builder's default writer (direct: 2.2x faster than LeRobot's recording writer, the same frames and
+        # statistics in other PNG bytes). The committed full run (docs/results/benchmark_full) was built with
+        # `--writer lerobot` and is complete, so nothing of it is rebuilt; a dataset of it rebuilt now would be
+        # named in its report as generated again with other bytes (data_digests.json)
     ]  # fmt: skip
     if encoder is not None:
         cmd += ["--encoder", str(encoder)]
