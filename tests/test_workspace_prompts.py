@@ -189,3 +189,32 @@ def test_build_with_workspace_prompts(tmp_path):
     tasks = [ds[i]["robot_task"] for i in range(len(ds))]
     assert {t: tasks.count(t) for t in ROBOT_TASK_CLASSES} == dict.fromkeys(ROBOT_TASK_CLASSES, 3)
     assert all(ds[i]["tier"] == "workspace" for i in range(len(ds)))
+
+
+def test_scene_factor_edits_change_only_the_static_look_and_only_inside_their_context():
+    """eval.bridge.scene_factors: each edit compiles; no_machine drops the coffee machine, checker_table gives the
+    table a textured material, backdrop adds a wall beyond the table; the task objects stay; outside the context
+    (and for other variants) the scene is the env's own."""
+    import mujoco
+
+    from eval.bridge.scene_factors import _EDITS, scene_edits
+
+    plain, other = (
+        tt.build_tabletop_xml(1, include_robot=False),
+        tt.build_tabletop_xml(2, include_robot=False),
+    )
+    with scene_edits(1, _EDITS["wild_like"]):
+        edited = tt.build_tabletop_xml(1, include_robot=False)
+        assert tt.build_tabletop_xml(2, include_robot=False) == other
+    assert tt.build_tabletop_xml(1, include_robot=False) == plain
+    model = mujoco.MjModel.from_xml_string(edited)
+    names = {model.geom(i).name for i in range(model.ngeom)}
+    assert "machine_column" not in names and "sf_backdrop" in names
+    assert {"mug_body", "faucet_lever", "drawer_front", "table"} <= names
+    assert model.geom_matid[model.geom("table").id] >= 0
+    base = mujoco.MjModel.from_xml_string(plain)
+    assert "machine_column" in {base.geom(i).name for i in range(base.ngeom)}
+    assert base.geom_matid[base.geom("table").id] < 0
+    for edits in _EDITS.values():  # one at a time compiles too
+        with scene_edits(3, edits):
+            mujoco.MjModel.from_xml_string(tt.build_tabletop_xml(3, include_robot=False))
