@@ -298,3 +298,29 @@ def test_merge_clips_maps_labels_by_class_name():
     assert merged.labels.tolist() == [0, 1, 2, 2, 0] and len(merged) == 5
     with pytest.raises(ValueError, match="not in the base split"):
         merge_clips(base, HumanClips(extra.clips, np.array([0, 0]), {0: "zzz"}))
+
+
+def test_persist_stream_keeps_a_lasting_change_and_drops_a_passing_hand():
+    """conv3d's ``persist`` stream: a pixel that changes at frame 2 and stays changed shows from 4 frames later on;
+    a pixel a "hand" covers for two frames never does; the stream has the shape of the others."""
+    from lerobot_vip.encoders.conv3d import (
+        PERSIST_WINDOW,
+        Conv3dBackbone,
+        Conv3dBackboneConfig,
+        persistent_change,
+    )
+
+    clips = torch.zeros(1, 10, 3, 4, 4)
+    clips[:, 2:, :, 0, 0] = 1.0  # the object: changed from frame 2 to the end
+    clips[:, 5:7, :, 3, 3] = 1.0  # the hand: passes over pixel (3, 3) during frames 5-6
+    persist = persistent_change(clips)  # (1, 9, 3, 4, 4); index t - 1 is frame t
+    assert persist.shape == (1, 9, 3, 4, 4)
+    lasting = persist[0, :, 0, 0, 0]
+    assert torch.all(lasting[: 2 + PERSIST_WINDOW - 2] == 0) and torch.all(
+        lasting[2 + PERSIST_WINDOW - 2 :] == 1
+    )
+    assert torch.all(persist[0, :, :, 3, 3] == 0)
+    change = clips[:, 1:] - clips[:, :1]
+    assert torch.all(change[0, 4:6, :, 3, 3] == 1)  # the plain change stream does show the hand
+    backbone = Conv3dBackbone(Conv3dBackboneConfig(inputs=["diff", "persist"], widths=[4, 8], num_classes=0))
+    assert backbone.streams(clips).shape == (1, 6, 9, 4, 4)

@@ -6,6 +6,10 @@ for every frame t = 1..T-1 of a clip x (T, 3, S, S) in [0, 1]:
 - ``rgb``:    x_t                     what the scene looks like
 - ``diff``:   x_t - x_{t-1}           what moves (hand, arm, object)
 - ``change``: x_t - x_0               what has changed since the start (the task's state change)
+- ``persist``: x_s - x_0 for the s in t-3..t (per pixel) whose change is smallest: what has changed since the start
+  and stayed changed over the last 4 frames. A hand or arm moving through a pixel leaves it within a few
+  frames, a moved object does not, so the manipulator mostly drops out of it while the object's change stays,
+  in human and robot videos alike, with no mask (the agent-agnostic variant needs segmentation masks)
 
 Architecture: ``len(widths)`` blocks of Conv3d(3x3x3) + BatchNorm + ReLU, each halving space, the later ones
 also halving time; then pooling over space (mean) and time (``temporal_pool``: mean, max -- the short
@@ -22,7 +26,8 @@ from torch import nn
 
 from lerobot_vip.encoders.backbone import VideoBackbone, VideoBackboneConfig, register_backbone
 
-INPUT_STREAMS = ("rgb", "diff", "change")
+INPUT_STREAMS = ("rgb", "diff", "change", "persist")
+PERSIST_WINDOW = 4  # frames a change must hold to count in ``persist``
 TEMPORAL_POOLS = ("mean", "max", "meanmax")
 
 
@@ -52,6 +57,19 @@ class Conv3dBackboneConfig(VideoBackboneConfig):
             )
         if self.num_classes < 0:
             raise ValueError(f"Conv3dBackboneConfig.num_classes must be >= 0, got {self.num_classes}.")
+
+
+def persistent_change(clips: torch.Tensor, window: int = PERSIST_WINDOW) -> torch.Tensor:
+    """(B, T, 3, S, S) -> (B, T-1, 3, S, S): for each frame t >= 1 and pixel, the change x_s - x_0 of the frame s
+    in max(1, t-window+1)..t whose change is smallest (L1 over the colour channels)."""
+    change = clips[:, 1:] - clips[:, :1]  # (B, T-1, 3, S, S)
+    steps = change.shape[1]
+    index = torch.arange(steps, device=clips.device)
+    candidates = torch.stack(
+        [change[:, (index - o).clamp(min=0)] for o in range(window)], dim=1
+    )  # (B, W, T-1, 3, S, S)
+    best = candidates.abs().sum(dim=3, keepdim=True).argmin(dim=1, keepdim=True)  # (B, 1, T-1, 1, S, S)
+    return candidates.gather(1, best.expand(-1, -1, -1, 3, -1, -1)).squeeze(1)
 
 
 @register_backbone("conv3d")
@@ -90,8 +108,10 @@ class Conv3dBackbone(VideoBackbone):
                 parts.append(clips[:, 1:] - 0.5)
             elif name == "diff":
                 parts.append(4.0 * (clips[:, 1:] - clips[:, :-1]))  # x4: frame deltas are small
-            else:
+            elif name == "change":
                 parts.append(2.0 * (clips[:, 1:] - clips[:, :1]))
+            else:
+                parts.append(2.0 * persistent_change(clips))
         return torch.cat(parts, dim=2).transpose(1, 2)  # (B, C, T-1, S, S)
 
     def forward(self, clips: torch.Tensor) -> torch.Tensor:
