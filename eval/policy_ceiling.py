@@ -22,8 +22,8 @@ embeddings (the paper's design), or for the key/value design also their aggregat
   objects stood where they stand now;
 - ``random``: k random library episodes (the paper's ViP (Random) row);
 - ``library_mean``: the whole library (what retrieval at chance tends to);
-- ``sweep_p<p>``: k episodes of which round(p k) do the task and the rest do not, for p in ``--sweep``:
-  success(p), the precision retrieval must reach.
+- ``sweep_p<p>``: k episodes of which round(p k) do the task and the rest do not, for p in ``--sweep`` (default
+  0, 0.25, 0.5, 0.75, 1; ``--no-sweep`` for none): success(p), the precision retrieval must reach.
 
 Which episodes do a task comes from the play dataset's ``meta/vip_episode_outcomes.json`` (evaluation-only
 labels, read here and nowhere in training). Each condition draws ``--draws`` conditioning vectors (rng
@@ -318,7 +318,7 @@ def aggregate(runs: list[dict]) -> list[dict]:
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", type=Path, nargs="+", required=True, help="one per training seed")
     p.add_argument("--dataset", type=Path, nargs="+", required=True, help="each checkpoint's play dataset")
@@ -330,7 +330,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
     p.add_argument("--conditions", nargs="+", default=list(BASE_CONDITIONS))
-    p.add_argument("--sweep", type=float, nargs="*", default=list(DEFAULT_SWEEP), help="precisions p")
+    sweep = p.add_mutually_exclusive_group()
+    sweep.add_argument(
+        "--sweep", type=float, nargs="+", default=list(DEFAULT_SWEEP), help="precisions p (default: 0 .. 1)"
+    )
+    sweep.add_argument("--no-sweep", action="store_true", help="no precision sweep, only --conditions")
     p.add_argument("--episodes", type=int, default=20, help="per cell and checkpoint")
     p.add_argument("--draws", type=int, default=4, help="conditioning vectors per condition")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation seed")
@@ -345,11 +349,20 @@ def main(argv: list[str] | None = None) -> None:
         help="override: g of mu + g (value - mu) (key/value design)",
     )
     p.add_argument("--json", type=Path, default=None)
-    args = p.parse_args(argv)
+    return p
+
+
+def requested_conditions(args: argparse.Namespace) -> list[str]:
+    """``--conditions`` plus one ``sweep_p<p>`` per ``--sweep`` precision (none with ``--no-sweep``)."""
+    return args.conditions + ([] if args.no_sweep else [f"sweep_p{p:g}" for p in args.sweep])
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
     if len(args.dataset) not in (1, len(args.checkpoint)):
         sys.exit("--dataset: give one dataset, or one per checkpoint")
     datasets = args.dataset * len(args.checkpoint) if len(args.dataset) == 1 else args.dataset
-    conditions = args.conditions + [f"sweep_p{p:g}" for p in args.sweep]
+    conditions = requested_conditions(args)
     runs = []
     from dataset_builders.build_play_dataset import load_episode_outcomes
 

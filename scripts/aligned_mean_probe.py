@@ -17,7 +17,7 @@ It patches ``episode_values.aggregate_values`` ("mean" becomes the aligned mean)
 ``eval.policy_ceiling`` with the rest of the arguments:
 
     PYTHONPATH=. python -m scripts.aligned_mean_probe --checkpoint CKPT --dataset LIB --episodes 50 --draws 50 \
-        --conditions oracle_k random --sweep --k 90 --json out.json
+        --conditions oracle_k random --no-sweep --k 90 --json out.json
 """
 
 from __future__ import annotations

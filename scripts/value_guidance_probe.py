@@ -9,7 +9,7 @@ name it. It patches ``episode_values.aggregate_values`` in this process and runs
 arguments, so the conditions, seeds and rollouts are the policy ceiling's own:
 
     PYTHONPATH=. python scripts/value_guidance_probe.py 2 --checkpoint CKPT --dataset LIB --episodes 50 --draws 50 \
-        --conditions oracle_k random --sweep --json out.json
+        --conditions oracle_k random --no-sweep --json out.json
 """
 
 import sys

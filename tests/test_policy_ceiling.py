@@ -289,3 +289,24 @@ def test_the_aligned_mean_keeps_a_step_that_the_mean_blurs_over_two_timings():
     assert all(
         0 <= i2 - i1 <= 1 and 0 <= j2 - j1 <= 1 for (i1, j1), (i2, j2) in zip(path, path[1:], strict=False)
     )
+
+
+def test_the_sweep_is_default_chosen_or_switched_off_by_name():
+    """`--sweep` takes precisions (a bare `--sweep` once meant no sweep, silently); `--no-sweep` says none."""
+    from eval.policy_ceiling import DEFAULT_SWEEP, build_parser, requested_conditions
+
+    base = ["--checkpoint", "c", "--dataset", "d", "--conditions", "oracle_k", "random"]
+    parse = build_parser().parse_args
+    assert requested_conditions(parse(base)) == ["oracle_k", "random"] + [
+        f"sweep_p{p:g}" for p in DEFAULT_SWEEP
+    ]
+    assert requested_conditions(parse([*base, "--sweep", "0.5", "1"])) == [
+        "oracle_k",
+        "random",
+        "sweep_p0.5",
+        "sweep_p1",
+    ]
+    assert requested_conditions(parse([*base, "--no-sweep"])) == ["oracle_k", "random"]
+    for bad in (["--sweep"], ["--sweep", "0.5", "--no-sweep"]):
+        with pytest.raises(SystemExit):
+            parse([*base, *bad])
