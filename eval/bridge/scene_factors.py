@@ -48,9 +48,8 @@ from eval.translation_precision import PromptVideos, load_similarities
 from lerobot_vip.envs.tabletop import scene as tt
 
 RESULTS = Path("docs/results/scene_factors.json")
-WILD_PROMPTS = Path(
-    "outputs/human_cache/prompts_wild_n10_s500000.npz"
-)  # cache_human_clips prompts_wild 10 500000
+# the held-out wild prompts, 10 a task: `python -m eval.bridge.cache_human_clips prompts_wild 10 500000`
+WILD_PROMPTS = Path("outputs/human_cache/prompts_wild_n10_s500000.npz")
 FACTORS = ("as_recorded", "no_machine", "checker_table", "backdrop", "wild_like")
 _EDITS = {
     "as_recorded": (),
@@ -71,7 +70,8 @@ def edit_scene_xml(xml: str, spec: tt.VariantSpec, edits: tuple[str, ...]) -> st
     assets, walls = "", ""
     if "no_machine" in edits:
         xml, n = re.subn(r'\s*<body name="coffee_machine".*?</body>', "", xml, count=1, flags=re.S)
-        assert n == 1, "the coffee machine's body was not found in the TableTop MJCF"
+        if n != 1:
+            raise ValueError("scene edit no_machine: the body 'coffee_machine' is not in the TableTop MJCF")
     if "checker_table" in edits:
         table = np.asarray(spec.colors["table"][:3])
         assets += (
@@ -81,7 +81,10 @@ def edit_scene_xml(xml: str, spec: tt.VariantSpec, edits: tuple[str, ...]) -> st
         xml, n = re.subn(
             r'(<geom name="table"[^>]*?)rgba="[^"]*"', r'\1material="sf_table_mat"', xml, count=1
         )
-        assert n == 1, "the table geom was not found in the TableTop MJCF"
+        if n != 1:
+            raise ValueError(
+                "scene edit checker_table: the geom 'table' (with an rgba) is not in the TableTop MJCF"
+            )
     if "backdrop" in edits:
         pos, target = np.asarray(spec.camera_pos, float), np.asarray(spec.camera_target, float)
         away = (target - pos)[:2] / np.linalg.norm((target - pos)[:2])  # horizontal, from the camera
