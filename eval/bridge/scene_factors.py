@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> None:
         }
         print(f"{factor:14s} mean over encoders, variants and tasks: prompt top-1 {summary[factor]['prompt_top1']:.2f}"
               f", first hop {summary[factor]['first_hop']:.2f} (chance 0.33)")  # fmt: skip
-    out = {"description": __doc__.strip().split("\n\n")[1].replace("\n", " "), "k": K, "chance": 1 / 3,
+    out = {"description": __doc__.strip().split("\n\n")[0].replace("\n", " "), "k": K, "chance": 1 / 3,
            "factors": {f: list(_EDITS[f]) for f in args.factors}, "prompts_per_task": len(wild.videos) // 3,
            "encoders": {n: str(p) for n, p in encoders.items()}, "summary": summary, "cells": cells,
            **provenance("eval.bridge.scene_factors", argv)}  # fmt: skip
