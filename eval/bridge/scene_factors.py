@@ -40,8 +40,8 @@ import torch
 
 torch.set_num_threads(1)
 
-from eval.bridge.camera_before_after import load_items
 from eval.bridge.scene_gap import K, cross_scene_precision, prompt_top1
+from eval.bridge.temporal_focus import cached_prompts
 from eval.bridge.workspace_camera import workspace_prompts
 from eval.provenance import provenance
 from eval.translation_precision import PromptVideos, load_similarities
@@ -128,8 +128,7 @@ def wild_prompts() -> PromptVideos:
             f"'{WILD_PROMPTS}' is missing: cache the held-out wild prompts first with "
             "`python -m eval.bridge.cache_human_clips prompts_wild 10 500000`."
         )
-    items = load_items(WILD_PROMPTS)
-    return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], "wild")
+    return cached_prompts(WILD_PROMPTS, "wild")
 
 
 def main(argv: list[str] | None = None) -> None:

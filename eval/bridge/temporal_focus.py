@@ -57,18 +57,19 @@ def encoder_dir(seed: int) -> Path:
     return path
 
 
+def cached_prompts(path: str | Path, tier: str) -> PromptVideos:
+    """A prompt cache of ``cache_human_clips`` (.npz) as :class:`PromptVideos` of ``tier``."""
+    items = load_items(path)
+    return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], tier)
+
+
 def paper_setting_prompts(variant: int, suffix: str = "") -> tuple[PromptVideos, PromptVideos]:
     """The prompts of docs/results/translation_precision.json: 10 held-out wild prompts per task (seeds 500000+)
     and 10 workspace prompts per task filmed in ``variant``'s scene (seeds 700000+); ``suffix`` "_aa": the same
     clips rendered without the hand (``cache_human_clips --agent-agnostic``)."""
-
-    def prompts(path: str, tier: str) -> PromptVideos:
-        items = load_items(path)
-        return PromptVideos([i["frames"] for i in items], [i["task"] for i in items], tier)
-
     return (
-        prompts(f"{CACHE}/prompts_wild_n10_s500000{suffix}.npz", "wild"),
-        prompts(
+        cached_prompts(f"{CACHE}/prompts_wild_n10_s500000{suffix}.npz", "wild"),
+        cached_prompts(
             f"{CACHE}/prompts_workspace_v{variant}_n10_s700000_scene{SCENE_VERSION}{suffix}.npz", "workspace"
         ),
     )
