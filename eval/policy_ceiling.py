@@ -191,6 +191,7 @@ def evaluate_checkpoint(
     k: int | None = None,
     value_aggregate: str | None = None,
     value_guidance: float | None = None,
+    action_repeat: int | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
@@ -198,9 +199,17 @@ def evaluate_checkpoint(
 
     if value_guidance is not None:
         check_value_guidance(value_guidance, "eval.policy_ceiling --value-guidance: ViPConfig")
+    if action_repeat is not None and action_repeat < 1:
+        raise ValueError(
+            f"eval.policy_ceiling --action-repeat must be >= 1 (1 = every step), got {action_repeat}."
+        )
     overrides = {
         name: v
-        for name, v in (("value_aggregate", value_aggregate), ("value_guidance", value_guidance))
+        for name, v in (
+            ("value_aggregate", value_aggregate),
+            ("value_guidance", value_guidance),
+            ("action_repeat", action_repeat),
+        )
         if v is not None
     }
     saved = SavedPolicy(checkpoint, overrides)
@@ -259,6 +268,7 @@ def evaluate_checkpoint(
                     "value_aggregate": config.value_aggregate if config.design == "key_value" else None,
                     "value_guidance": config.value_guidance if config.design == "key_value" else None,
                     "time_input": config.time_input,
+                    "action_repeat": config.action_repeat,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
                     "eval_seeds": f"{seed}..{seed + episodes - 1}",
@@ -348,6 +358,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="override: g of mu + g (value - mu) (key/value design)",
     )
+    p.add_argument(
+        "--action-repeat",
+        type=int,
+        default=None,
+        help="override: hold each action for this many steps (ViPConfig.action_repeat; inference only)",
+    )
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -377,7 +393,7 @@ def main(argv: list[str] | None = None) -> None:
         runs.append(
             evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
-                                value_guidance=args.value_guidance)
+                                value_guidance=args.value_guidance, action_repeat=args.action_repeat)
         )  # fmt: skip
         sep = runs[-1]["separability"]
         print(

@@ -41,6 +41,11 @@ class ViPConfig(PreTrainedConfig):
         chunk_size: actions predicted per forward pass (1 = one action per step, as in the paper).
         n_action_steps: actions executed from each predicted chunk before predicting again
             (<= chunk_size).
+        action_repeat: inference only: each executed action is held for this many environment steps before the
+            next one (1 = every step, the default). TableTop's random play holds one end-effector velocity for
+            each 20-step segment (``envs/tabletop/behaviours.py``), so 20 queries the policy where play's
+            segments start (steps 0, 20, 40) and holds its answer, as play did, instead of re-deciding the
+            direction at every step.
         use_images: use the dataset's camera features through an image encoder trained end to end
             (paper, TableTop). False gives the state-only policy.
         use_env_state: also feed ``observation.environment_state`` when the dataset has it (a privileged
@@ -138,6 +143,7 @@ class ViPConfig(PreTrainedConfig):
     n_obs_steps: int = 1
     chunk_size: int = 1
     n_action_steps: int = 1
+    action_repeat: int = 1
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -205,6 +211,10 @@ class ViPConfig(PreTrainedConfig):
         if not 1 <= self.n_action_steps <= self.chunk_size:
             raise ValueError(
                 f"ViPConfig.n_action_steps must be in [1, chunk_size={self.chunk_size}], got {self.n_action_steps}."
+            )
+        if self.action_repeat < 1:
+            raise ValueError(
+                f"ViPConfig.action_repeat must be >= 1 (1 = a new action every step), got {self.action_repeat}."
             )
         if self.n_obs_steps != 1:
             raise ValueError(

@@ -141,7 +141,9 @@ class ViPPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Call at every environment reset: drops queued actions."""
-        self._action_queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        self._action_queue: deque[Tensor] = deque(
+            [], maxlen=self.config.n_action_steps * self.config.action_repeat
+        )
         self._steps_since_reset = 0  # the clock of ``time_input``
 
     @torch.no_grad()
@@ -158,7 +160,8 @@ class ViPPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        """One action (B, A) per call; a new chunk is predicted when the queue of n_action_steps runs out."""
+        """One action (B, A) per call; a new chunk is predicted when the queue runs out: its first n_action_steps
+        actions, each held for ``action_repeat`` calls."""
         self.eval()
         if self.config.time_input and TIMESTAMP not in batch:
             b = next(
@@ -168,7 +171,8 @@ class ViPPolicy(PreTrainedPolicy):
         self._steps_since_reset += 1
         if len(self._action_queue) == 0:
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]  # (B, n, A)
-            self._action_queue.extend(chunk.transpose(0, 1))
+            repeat = self.config.action_repeat
+            self._action_queue.extend(action for action in chunk.transpose(0, 1) for _ in range(repeat))
         return self._action_queue.popleft()
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:

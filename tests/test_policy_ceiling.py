@@ -162,6 +162,14 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
         value_guidance=2.0,
     )  # fmt: skip
     assert guided["cells"][0]["value_aggregate"] == "mean" and guided["cells"][0]["value_guidance"] == 2.0
+    assert cell["action_repeat"] == 1
+    held = evaluate_checkpoint(
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, action_repeat=5
+    )
+    assert held["cells"][0]["action_repeat"] == 5
+    with pytest.raises(ValueError, match="--action-repeat must be >= 1"):
+        evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
+                            action_repeat=0)  # fmt: skip
     with pytest.raises(ValueError, match="value_guidance must be > 0"):
         evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
                             value_guidance=0.0)  # fmt: skip
@@ -307,6 +315,7 @@ def test_the_sweep_is_default_chosen_or_switched_off_by_name():
         "sweep_p1",
     ]
     assert requested_conditions(parse([*base, "--no-sweep"])) == ["oracle_k", "random"]
+    assert parse(base).action_repeat is None and parse([*base, "--action-repeat", "5"]).action_repeat == 5
     for bad in (["--sweep"], ["--sweep", "0.5", "--no-sweep"]):
         with pytest.raises(SystemExit):
             parse([*base, *bad])

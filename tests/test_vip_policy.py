@@ -264,6 +264,7 @@ def test_inference_embedding_of_wrong_dim_is_rejected():
         ({"value_guidance": 0.0}, "value_guidance must be > 0"),
         ({"value_guidance": 2.0, "value_aggregate": "code_mean"}, "code_mean"),
         ({"value_points": 1}, "value_points"),
+        ({"action_repeat": 0}, "action_repeat"),
     ],
 )
 def test_config_validation(kwargs, match):
@@ -281,6 +282,21 @@ def test_time_input_clock_counts_select_action_calls_since_reset():
     assert not torch.allclose(actions[0], actions[2])  # the clock reaches the network
     policy.reset()
     torch.testing.assert_close(policy.select_action(obs), actions[0])
+
+
+def test_action_repeat_holds_each_action_and_queries_the_policy_at_the_held_steps_clock():
+    """action_repeat = 3 with the clock on: the policy is asked at steps 0 and 3 (timestamps 0 and 0.3) and each
+    answer is returned for three calls, as play holds one velocity through a segment."""
+    config = make_config(use_images=False, time_input=True, fps=10, episode_horizon=20, action_repeat=3)
+    policy = ViPPolicy(config)
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+    policy.reset()
+    actions = [policy.select_action(obs) for _ in range(6)]
+    for t in (0, 3):
+        expected = policy.predict_action_chunk({**obs, "timestamp": torch.full((2,), t / 10)})[:, 0]
+        for action in actions[t : t + 3]:
+            torch.testing.assert_close(action, expected)
+    assert not torch.allclose(actions[0], actions[3])  # a new query at step 3, not one action for ever
 
 
 def test_time_input_needs_the_dataset_clock():
