@@ -15,6 +15,7 @@ Symbols of the paper and their fields:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
@@ -22,7 +23,13 @@ from lerobot.optim.optimizers import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
-from lerobot_vip.episode_values import DESIGNS, VALUE_AGGREGATES, VALUE_SMOOTHING_SPACES, check_value_guidance
+from lerobot_vip.episode_values import (
+    DESIGNS,
+    VALUE_AGGREGATES,
+    VALUE_REPRESENTATIONS,
+    VALUE_SMOOTHING_SPACES,
+    check_value_guidance,
+)
 from lerobot_vip.knn_index import INDEX_KINDS
 
 OBS_VIDEO_EMBEDDING = "observation.video_embedding"
@@ -104,6 +111,14 @@ class ViPConfig(PreTrainedConfig):
             the plan and what it did to the scene).
         value_points: frames of the episode's ``value_key`` trajectory in v^r (key/value design; 2 = first
             and last frame, i.e. what changed).
+        value_representation: what v^r holds (key/value design): "trajectory" (default: ``value_points``
+            resampled frames, a time-indexed plan) or "occupancy" (order-free: where the hand went and which way
+            it moved there, on ``occupancy_grid``; ``episode_values.occupancy_flow``). The mean of k trajectories
+            that make the same move at different times or from different sides points nowhere in particular; the
+            mean of k occupancy-and-flow maps is the map of their pooled frames (docs/policy_ceiling.md, "An
+            order-free value").
+        occupancy_grid: cells per axis of the occupancy grid over the first len(grid) dimensions of
+            ``value_key`` (TableTop: x, y, z of the end effector), spanning the library's 1st-99th percentile.
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).
         value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
@@ -189,6 +204,8 @@ class ViPConfig(PreTrainedConfig):
     design: str = "key_value"
     value_key: str = OBS_STATE
     value_points: int = 13
+    value_representation: str = "trajectory"
+    occupancy_grid: tuple[int, ...] = (8, 8, 2)
     value_dim: int = 64
     value_aggregate: str = "mean"
     value_guidance: float = 1.0
@@ -269,6 +286,17 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
             )
+        if self.value_representation not in VALUE_REPRESENTATIONS:
+            raise ValueError(
+                f"ViPConfig.value_representation={self.value_representation!r} is not supported; choose one of "
+                f"{VALUE_REPRESENTATIONS}."
+            )
+        if self.value_representation == "occupancy" and (
+            len(self.occupancy_grid) == 0 or min(self.occupancy_grid) < 1
+        ):
+            raise ValueError(
+                f"ViPConfig.occupancy_grid must give >= 1 cells per axis, got {list(self.occupancy_grid)}."
+            )
         if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
             raise ValueError(
                 f"ViPConfig.value_smoothing_space={self.value_smoothing_space!r} is not supported; choose one of "
@@ -283,11 +311,17 @@ class ViPConfig(PreTrainedConfig):
                 raise ValueError(
                     f"ViPConfig.plan_lookahead lists frames ahead, each >= 1; got {list(self.plan_lookahead)}."
                 )
-            if self.design != "key_value" or self.value_key != OBS_STATE or not self.time_input:
+            if (
+                self.design != "key_value"
+                or self.value_key != OBS_STATE
+                or not self.time_input
+                or self.value_representation != "trajectory"
+            ):
                 raise ValueError(
                     "ViPConfig.plan_lookahead reads the plan at t + Delta in the state's units: it needs "
-                    f"design='key_value', value_key='{OBS_STATE}' and time_input=True (got design={self.design!r}, "
-                    f"value_key={self.value_key!r}, time_input={self.time_input})."
+                    f"design='key_value', value_key='{OBS_STATE}', time_input=True and "
+                    f"value_representation='trajectory' (got design={self.design!r}, value_key={self.value_key!r}, "
+                    f"time_input={self.time_input}, value_representation={self.value_representation!r})."
                 )
         if self.image_shift < 0:
             raise ValueError(f"ViPConfig.image_shift must be >= 0 pixels, got {self.image_shift}.")
@@ -366,6 +400,13 @@ class ViPConfig(PreTrainedConfig):
                 f"ViPConfig.design='key_value' reads each episode's value from its '{self.value_key}' trajectory "
                 f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
+        value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
+        if self.design == "key_value" and self.value_representation == "occupancy" and not missing:
+            if len(self.occupancy_grid) > value_size:
+                raise ValueError(
+                    f"ViPConfig.occupancy_grid has {len(self.occupancy_grid)} axes, but '{self.value_key}' has only "
+                    f"{value_size} dimensions; give at most {value_size} (TableTop's state: x, y, z, gripper)."
+                )
         if self.output_features and ACTION not in self.output_features:
             raise ValueError(f"The ViP policy predicts '{ACTION}', which the dataset does not provide.")
 
@@ -388,7 +429,10 @@ class ViPConfig(PreTrainedConfig):
         return tuple(self.value_key.split("+"))
 
     def value_input_dim(self) -> int:
-        """V = value_points x the summed size of the ``value_key`` features, the raw value v^r (key/value design)."""
+        """V, the size of the raw value v^r (key/value design): value_points x the summed size of the ``value_key``
+        features (trajectory), or C * (1 + A) for an occupancy grid of C cells over A axes (occupancy)."""
+        if self.value_representation == "occupancy":
+            return math.prod(self.occupancy_grid) * (1 + len(self.occupancy_grid))
         return self.value_points * sum(int(self.input_features[k].shape[-1]) for k in self.value_keys)
 
     def state_input_dim(self) -> int:

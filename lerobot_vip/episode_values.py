@@ -10,6 +10,10 @@ g_psi(v^r) instead, where
           (``--policy.value_key`` may name another per-frame feature; ``observation.environment_state``,
           the simulator's object poses, is privileged and serves only as an upper reference)
 
+or, with ``--policy.value_representation=occupancy``, an order-free summary of the same trajectory (where the
+hand went and which way it moved there, ``occupancy_flow``), whose mean over k episodes is again such a summary
+instead of the blur of k paths taken at different times and places;
+
 and g_psi is a small network trained end to end with the policy (``modeling_vip.ViPValueEncoder``), as latent
 plans are learned from play. Zero-shot still holds: v^r is read from the unlabelled play data, and g_psi never
 sees a task label or a human video.
@@ -43,6 +47,7 @@ OBS_EPISODE_VALUE = "observation.episode_value"
 VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
+VALUE_REPRESENTATIONS = ("trajectory", "occupancy")
 
 
 def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
@@ -59,10 +64,10 @@ def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
     )
 
 
-def episode_trajectories_from_dataset_root(
-    root: str | Path, points: int, key: str = "observation.state"
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S).
+def episode_frames_from_dataset_root(
+    root: str | Path, key: str = "observation.state"
+) -> tuple[torch.Tensor, list[np.ndarray]]:
+    """Every episode's frames of ``key`` in a LeRobotDataset (v3 layout): episode_index (N,) and N arrays (L_i, S).
     ``key`` may join several per-frame features with "+"; their frames are concatenated (S = the summed sizes)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -90,10 +95,102 @@ def episode_trajectories_from_dataset_root(
     episodes, states = episodes[order], states[order]
     ids, starts = np.unique(episodes, return_index=True)
     bounds = list(starts[1:]) + [len(episodes)]
-    values = [
-        resample_trajectory(states[a:b], points).reshape(-1) for a, b in zip(starts, bounds, strict=True)
+    per_episode = [states[a:b] for a, b in zip(starts, bounds, strict=True)]
+    return torch.from_numpy(ids.astype(np.int64)), per_episode
+
+
+def episode_trajectories_from_dataset_root(
+    root: str | Path, points: int, key: str = "observation.state"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S).
+    ``key`` may join several per-frame features with "+"; their frames are concatenated (S = the summed sizes)."""
+    ids, per_episode = episode_frames_from_dataset_root(root, key)
+    values = [resample_trajectory(frames, points).reshape(-1) for frames in per_episode]
+    return ids, torch.from_numpy(np.stack(values))
+
+
+def occupancy_bounds(
+    frames: list[np.ndarray], axes: int, quantile: float = 0.01
+) -> tuple[np.ndarray, np.ndarray]:
+    """The grid's extent per axis: the ``quantile`` and 1 - ``quantile`` of the first ``axes`` dimensions over every
+    frame of the library, (axes,) each. Read from the dataset itself, so training and evaluation on the same
+    library build the same grid without storing it."""
+    positions = np.concatenate([f[:, :axes] for f in frames]).astype(np.float64)  # (sum L_i, axes)
+    low, high = np.quantile(positions, quantile, axis=0), np.quantile(positions, 1.0 - quantile, axis=0)
+    if np.any(high <= low):
+        raise ValueError(
+            f"The library's positions do not spread along every axis of the occupancy grid (low {low}, high {high}): "
+            "use fewer axes in --policy.occupancy_grid."
+        )
+    return low, high
+
+
+def occupancy_flow(
+    frames: np.ndarray, grid: tuple[int, ...], low: np.ndarray, high: np.ndarray
+) -> np.ndarray:
+    """Where the hand went and which way it moved there, with the order of the visits forgotten.
+
+    frames: (L, S), whose first A = len(grid) dimensions are a position p_t (TableTop: the end effector's xyz).
+    Cells c on a grid of G_1 x ... x G_A centres spanning [low, high] per axis (cell width w_a); each frame is
+    spread over the cells by a Gaussian kernel of one cell width, k_tc = softmax_c(-|(p_t - c) / w|^2 / 2). Then
+
+        occupancy O_c = mean_t k_tc               (C,): the share of the episode spent near c (sums to 1)
+        flow     F_ca = sum_t k_tc dp_ta / (L w_a) (C, A): the mean displacement per frame made near c, in cells
+
+    with dp_t = p_{t+1} - p_t (0 at the last frame). Returns (C * (1 + A),): O, then F row by row. Both are linear
+    in the frames' kernel weights, so the mean over k episodes is the occupancy and flow of their pooled frames:
+    the same kind of object as one episode's, wherever and whenever in the episode each of them made its move."""
+    axes = len(grid)
+    positions = np.asarray(frames, dtype=np.float64)[:, :axes]  # (L, A)
+    centres_per_axis = [
+        np.linspace(low[a], high[a], grid[a]) if grid[a] > 1 else np.array([(low[a] + high[a]) / 2])
+        for a in range(axes)
     ]
-    return torch.from_numpy(ids.astype(np.int64)), torch.from_numpy(np.stack(values))
+    width = np.array(
+        [(high[a] - low[a]) / max(grid[a] - 1, 1) for a in range(axes)], dtype=np.float64
+    )  # (A,)
+    centres = np.stack(np.meshgrid(*centres_per_axis, indexing="ij"), -1).reshape(-1, axes)  # (C, A)
+    logits = -0.5 * (((positions[:, None, :] - centres[None]) / width) ** 2).sum(-1)  # (L, C)
+    kernel = np.exp(logits - logits.max(1, keepdims=True))
+    kernel /= kernel.sum(1, keepdims=True)  # (L, C), each frame's weights sum to 1
+    steps = np.diff(positions, axis=0, append=positions[-1:]) / width  # (L, A), in cells
+    occupancy = kernel.mean(0)  # (C,)
+    flow = kernel.T @ steps / len(positions)  # (C, A)
+    return np.concatenate([occupancy, flow.reshape(-1)]).astype(np.float32)
+
+
+def episode_occupancy_from_dataset_root(
+    root: str | Path, grid: tuple[int, ...], key: str = "observation.state"
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """``occupancy_flow`` of every episode of a LeRobotDataset, on one grid spanning the library's positions:
+    episode_index (N,) and raw values (N, C * (1 + A))."""
+    ids, per_episode = episode_frames_from_dataset_root(root, key)
+    if len(grid) == 0 or min(grid) < 1 or len(grid) > per_episode[0].shape[1]:
+        raise ValueError(
+            f"occupancy_grid {list(grid)} must give >= 1 cells along each of 1..{per_episode[0].shape[1]} axes "
+            f"(the first dimensions of '{key}')."
+        )
+    low, high = occupancy_bounds(per_episode, len(grid))
+    values = [occupancy_flow(frames, tuple(grid), low, high) for frames in per_episode]
+    return ids, torch.from_numpy(np.stack(values))
+
+
+def episode_values_from_dataset_root(
+    root: str | Path,
+    representation: str,
+    points: int,
+    key: str = "observation.state",
+    grid: tuple[int, ...] = (),
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The raw values v^r of every episode in the chosen ``representation`` (``VALUE_REPRESENTATIONS``):
+    "trajectory" (``points`` resampled frames) or "occupancy" (``occupancy_flow`` on ``grid``)."""
+    if representation == "trajectory":
+        return episode_trajectories_from_dataset_root(root, points, key)
+    if representation == "occupancy":
+        return episode_occupancy_from_dataset_root(root, tuple(grid), key)
+    raise ValueError(
+        f"value_representation={representation!r} is not supported; choose one of {VALUE_REPRESENTATIONS}."
+    )
 
 
 def scene_changes_from_dataset_root(

@@ -437,7 +437,8 @@ class ViPModel(nn.Module):
         if value.shape[-1] % v != 0:
             raise ValueError(
                 f"'{OBS_EPISODE_VALUE}' has dimension {value.shape[-1]} but this policy was trained on "
-                f"{v}-d values (value_points x the size of value_key), or k of them concatenated (code_mean)."
+                f"{v}-d values (its value_representation's size, ViPConfig.value_input_dim), or k of them "
+                "concatenated (code_mean)."
             )
         # (B, k * V) from the code_mean aggregate: k values, each encoded, the codes averaged; k = 1 otherwise
         codes = self.value_encoder(value.reshape(value.shape[0], -1, v))  # (B, k, value_dim)

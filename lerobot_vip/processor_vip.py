@@ -48,7 +48,7 @@ from lerobot_vip.episode_values import (
     VALUE_AGGREGATES,
     VALUE_SMOOTHING_SPACES,
     check_value_guidance,
-    episode_trajectories_from_dataset_root,
+    episode_values_from_dataset_root,
     scene_changes_from_dataset_root,
     standardise,
 )
@@ -573,6 +573,8 @@ def build_library_from_dataset_meta(
     value_key: str = OBS_STATE,
     index: str = "exact",
     knn_k: str = DEFAULT_KNN_K,
+    value_representation: str = "trajectory",
+    occupancy_grid: tuple[int, ...] = (),
 ) -> EmbeddingLibrary:
     """D^e from a LeRobotDatasetMetadata (its local root holds the data files); with ``value_points`` also the
     key/value design's standardised values v^r (``episode_values.py``), aligned row by row; searched through
@@ -587,7 +589,9 @@ def build_library_from_dataset_meta(
     )
     standardised = None
     if value_points is not None:
-        episodes, values = episode_trajectories_from_dataset_root(dataset_meta.root, value_points, value_key)
+        episodes, values = episode_values_from_dataset_root(
+            dataset_meta.root, value_representation, value_points, value_key, tuple(occupancy_grid)
+        )
         if not torch.equal(episodes, library.episode_index):
             raise ValueError(
                 f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state "
@@ -637,6 +641,8 @@ def make_vip_pre_post_processors(
             config.value_key,
             config.index,
             config.knn_k,
+            config.value_representation,
+            tuple(config.occupancy_grid),
         )
         logger.info("ViP: embedding library of %d episodes (D=%d)", len(library), library.dim)
         if config.dvd_path:

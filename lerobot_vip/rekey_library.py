@@ -84,7 +84,7 @@ def rekey_checkpoint(
     from lerobot_vip.configuration_vip import OBS_VIDEO_EMBEDDING
     from lerobot_vip.embedding_library import EmbeddingLibrary
     from lerobot_vip.encoders import load_video_encoder
-    from lerobot_vip.episode_values import episode_trajectories_from_dataset_root, standardise
+    from lerobot_vip.episode_values import episode_values_from_dataset_root, standardise
     from lerobot_vip.processor_vip import _text_tensor
 
     policy, keys_dataset, out = Path(policy), Path(keys_dataset), Path(out)
@@ -129,8 +129,12 @@ def rekey_checkpoint(
             f"checkpoint's library {state['library_episode_index'].tolist()[:5]}... "
             f"({len(state['library_episode_index'])}): build the keys dataset from the same seeds and episodes."
         )
-    _, raw_values = episode_trajectories_from_dataset_root(
-        keys_dataset, int(config["value_points"]), config["value_key"]
+    _, raw_values = episode_values_from_dataset_root(
+        keys_dataset,
+        config.get("value_representation", "trajectory"),
+        int(config["value_points"]),
+        config["value_key"],
+        tuple(config.get("occupancy_grid", ())),
     )
     values, _, _ = standardise(raw_values)
     if not torch.allclose(values, state["library_values"], atol=1e-4):

@@ -10,6 +10,7 @@ from lerobot_vip.episode_values import (
     check_value_guidance,
     medoid_row,
     mode_rows,
+    occupancy_flow,
     resample_trajectory,
     standardise,
 )
@@ -124,3 +125,57 @@ def test_scene_changes_are_each_episodes_last_minus_first_object_state(tiny_data
     torch.testing.assert_close(chosen, changes[:, [2, 0]])
     with pytest.raises(ValueError, match=r"scene_change_dims \[5\] do not index the 3 values"):
         scene_changes_from_dataset_root(root, dims=(5,))
+
+
+def test_occupancy_is_where_the_frames_were_and_flow_which_way_they_moved():
+    low, high = np.zeros(2), np.ones(2)  # a 3 x 3 grid of centres 0, 0.5, 1 per axis, cell width 0.5
+    still = np.tile([[0.5, 0.5, 9.0]], (10, 1))  # (L, S): x, y and a third feature the grid ignores
+    value = occupancy_flow(still, (3, 3), low, high)
+    occupancy, flow = value[:9], value[9:].reshape(9, 2)
+    assert value.shape == (9 * 3,)
+    assert occupancy.sum() == pytest.approx(1.0) and int(np.argmax(occupancy)) == 4  # the centre cell
+    np.testing.assert_allclose(flow, 0.0)
+    rightwards = np.stack([np.linspace(0.0, 1.0, 11), np.full(11, 0.5), np.zeros(11)], 1)
+    flow = occupancy_flow(rightwards, (3, 3), low, high)[9:].reshape(9, 2)
+    assert flow[:, 0].sum() > 0 and np.allclose(flow[:, 1], 0.0, atol=1e-7)  # +x, nothing along y
+    # 10 steps of 0.1 = 0.2 cells each, spread over the cells: the flow sums to 10 * 0.2 / 11 frames
+    assert flow[:, 0].sum() == pytest.approx(2.0 / 11, rel=1e-5)
+
+
+def test_the_mean_of_occupancy_values_is_the_value_of_the_pooled_frames():
+    """Why the representation exists: the mean of k values is again one value, of all their frames together,
+    whichever episode made which move when (a mean of trajectories resampled in time is not)."""
+    rng = np.random.default_rng(0)
+    low, high = np.zeros(3), np.ones(3)
+    first = rng.uniform(0, 1, size=(12, 3))
+    second = np.concatenate([first[-1:], rng.uniform(0, 1, size=(11, 3))])  # starts where the first ends
+    mean = (occupancy_flow(first, (4, 4, 2), low, high) + occupancy_flow(second, (4, 4, 2), low, high)) / 2
+    pooled = occupancy_flow(np.concatenate([first, second]), (4, 4, 2), low, high)
+    np.testing.assert_allclose(mean, pooled, rtol=1e-5, atol=1e-6)
+    # the same move made early or late in an episode: one occupancy value, two different trajectories
+    move = np.stack([np.full(6, 0.5), np.linspace(0.2, 0.8, 6), np.zeros(6)], 1)
+    early = np.concatenate([move, np.tile(move[-1:], (6, 1))])
+    late = np.concatenate([np.tile(move[:1], (6, 1)), move])
+    a, b = occupancy_flow(early, (4, 4, 2), low, high), occupancy_flow(late, (4, 4, 2), low, high)
+    occupancy_gap = np.abs(a[:32] - b[:32]).sum()  # only where the hand waited differs: the start or the end
+    assert np.allclose(a[32:], b[32:], atol=1e-6)  # the same flow
+    assert occupancy_gap < np.abs(resample_trajectory(early, 5) - resample_trajectory(late, 5)).sum()
+
+
+def test_occupancy_values_of_a_dataset_and_their_bad_input(tiny_dataset):
+    from lerobot_vip.episode_values import episode_values_from_dataset_root, occupancy_bounds
+
+    root = tiny_dataset.root
+    episodes, values = episode_values_from_dataset_root(root, "occupancy", 13, grid=(3, 3))
+    assert values.shape == (len(episodes), 9 * 3)
+    torch.testing.assert_close(values[:, :9].sum(1), torch.ones(len(episodes)))  # each a distribution
+    _, trajectories = episode_values_from_dataset_root(root, "trajectory", 5)
+    assert trajectories.shape == (len(episodes), 5 * 4)
+    with pytest.raises(
+        ValueError, match=r"occupancy_grid \[2, 2, 2, 2, 2\] must give >= 1 cells along each of 1..4"
+    ):
+        episode_values_from_dataset_root(root, "occupancy", 13, grid=(2, 2, 2, 2, 2))
+    with pytest.raises(ValueError, match="value_representation='heatmap' is not supported"):
+        episode_values_from_dataset_root(root, "heatmap", 13)
+    with pytest.raises(ValueError, match="do not spread along every axis"):
+        occupancy_bounds([np.zeros((5, 2))], 2)

@@ -361,6 +361,40 @@ def test_a_value_key_may_join_features_frame_by_frame():
         )
 
 
+def test_an_occupancy_value_sizes_the_value_encoder_and_is_validated():
+    config = make_config(
+        use_images=False, design="key_value", value_representation="occupancy", occupancy_grid=(4, 3)
+    )
+    assert config.value_input_dim() == 12 * 3  # 12 cells: one occupancy and two flow numbers each
+    policy = ViPPolicy(config)
+    assert policy.model.value_encoder.in_dim == 36
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+    assert policy.predict_action_chunk({**obs, "observation.episode_value": torch.randn(2, 36)}).shape[0] == 2
+    with pytest.raises(ValueError, match="value_representation='heatmap' is not supported"):
+        make_config(use_images=False, design="key_value", value_representation="heatmap")
+    with pytest.raises(ValueError, match="occupancy_grid must give >= 1 cells per axis"):
+        make_config(
+            use_images=False, design="key_value", value_representation="occupancy", occupancy_grid=(4, 0)
+        )
+    with pytest.raises(ValueError, match=f"has only {S} dimensions"):
+        make_config(
+            use_images=False,
+            design="key_value",
+            value_representation="occupancy",
+            occupancy_grid=(2,) * (S + 1),
+        ).validate_features()
+    with pytest.raises(ValueError, match="value_representation='trajectory'"):
+        make_config(
+            use_images=False,
+            design="key_value",
+            time_input=True,
+            value_representation="occupancy",
+            plan_lookahead=(5,),
+            fps=10,
+            episode_horizon=20,
+        )
+
+
 def test_random_shift_crops_a_padded_copy_at_each_images_own_offset():
     from lerobot_vip.modeling_vip import random_shift
 
