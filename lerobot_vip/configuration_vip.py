@@ -112,8 +112,9 @@ class ViPConfig(PreTrainedConfig):
         value_points: frames of the episode's ``value_key`` trajectory in v^r (key/value design; 2 = first
             and last frame, i.e. what changed).
         value_representation: what v^r holds (key/value design): "trajectory" (default: ``value_points``
-            resampled frames, a time-indexed plan) or "occupancy" (order-free: where the hand went and which way
-            it moved there, on ``occupancy_grid``; ``episode_values.occupancy_flow``). The mean of k trajectories
+            resampled frames, a time-indexed plan), "occupancy" (order-free: where the hand went and which way
+            it moved there, on ``occupancy_grid``; ``episode_values.occupancy_flow``) or "trajectory+occupancy"
+            (the two side by side). The mean of k trajectories
             that make the same move at different times or from different sides points nowhere in particular; the
             mean of k occupancy-and-flow maps is the map of their pooled frames (docs/policy_ceiling.md, "An
             order-free value").
@@ -291,7 +292,7 @@ class ViPConfig(PreTrainedConfig):
                 f"ViPConfig.value_representation={self.value_representation!r} is not supported; choose one of "
                 f"{VALUE_REPRESENTATIONS}."
             )
-        if self.value_representation == "occupancy" and (
+        if "occupancy" in self.value_representation and (
             len(self.occupancy_grid) == 0 or min(self.occupancy_grid) < 1
         ):
             raise ValueError(
@@ -401,7 +402,7 @@ class ViPConfig(PreTrainedConfig):
                 f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
         value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
-        if self.design == "key_value" and self.value_representation == "occupancy" and not missing:
+        if self.design == "key_value" and "occupancy" in self.value_representation and not missing:
             if len(self.occupancy_grid) > value_size:
                 raise ValueError(
                     f"ViPConfig.occupancy_grid has {len(self.occupancy_grid)} axes, but '{self.value_key}' has only "
@@ -430,10 +431,14 @@ class ViPConfig(PreTrainedConfig):
 
     def value_input_dim(self) -> int:
         """V, the size of the raw value v^r (key/value design): value_points x the summed size of the ``value_key``
-        features (trajectory), or C * (1 + A) for an occupancy grid of C cells over A axes (occupancy)."""
-        if self.value_representation == "occupancy":
-            return math.prod(self.occupancy_grid) * (1 + len(self.occupancy_grid))
-        return self.value_points * sum(int(self.input_features[k].shape[-1]) for k in self.value_keys)
+        features (trajectory), C * (1 + A) for an occupancy grid of C cells over A axes (occupancy), or their sum
+        (trajectory+occupancy)."""
+        size = 0
+        if "trajectory" in self.value_representation:
+            size += self.value_points * sum(int(self.input_features[k].shape[-1]) for k in self.value_keys)
+        if "occupancy" in self.value_representation:
+            size += math.prod(self.occupancy_grid) * (1 + len(self.occupancy_grid))
+        return size
 
     def state_input_dim(self) -> int:
         """Vector inputs of the trunk besides the conditioning: the state keys, the clock, the plan lookaheads."""

@@ -47,7 +47,7 @@ OBS_EPISODE_VALUE = "observation.episode_value"
 VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
-VALUE_REPRESENTATIONS = ("trajectory", "occupancy")
+VALUE_REPRESENTATIONS = ("trajectory", "occupancy", "trajectory+occupancy")
 
 
 def resample_trajectory(states: np.ndarray, points: int) -> np.ndarray:
@@ -183,11 +183,16 @@ def episode_values_from_dataset_root(
     grid: tuple[int, ...] = (),
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The raw values v^r of every episode in the chosen ``representation`` (``VALUE_REPRESENTATIONS``):
-    "trajectory" (``points`` resampled frames) or "occupancy" (``occupancy_flow`` on ``grid``)."""
+    "trajectory" (``points`` resampled frames), "occupancy" (``occupancy_flow`` on ``grid``) or both side by side,
+    "trajectory+occupancy" ((N, points * S + C * (1 + A)): the plan in time and the map without it)."""
     if representation == "trajectory":
         return episode_trajectories_from_dataset_root(root, points, key)
     if representation == "occupancy":
         return episode_occupancy_from_dataset_root(root, tuple(grid), key)
+    if representation == "trajectory+occupancy":
+        ids, trajectories = episode_trajectories_from_dataset_root(root, points, key)
+        _, occupancy = episode_occupancy_from_dataset_root(root, tuple(grid), key)
+        return ids, torch.cat([trajectories, occupancy], dim=1)
     raise ValueError(
         f"value_representation={representation!r} is not supported; choose one of {VALUE_REPRESENTATIONS}."
     )

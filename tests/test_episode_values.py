@@ -171,6 +171,8 @@ def test_occupancy_values_of_a_dataset_and_their_bad_input(tiny_dataset):
     torch.testing.assert_close(values[:, :9].sum(1), torch.ones(len(episodes)))  # each a distribution
     _, trajectories = episode_values_from_dataset_root(root, "trajectory", 5)
     assert trajectories.shape == (len(episodes), 5 * 4)
+    _, both = episode_values_from_dataset_root(root, "trajectory+occupancy", 5, grid=(3, 3))
+    torch.testing.assert_close(both, torch.cat([trajectories, values], dim=1))  # side by side, plan first
     with pytest.raises(
         ValueError, match=r"occupancy_grid \[2, 2, 2, 2, 2\] must give >= 1 cells along each of 1..4"
     ):

@@ -370,6 +370,13 @@ def test_an_occupancy_value_sizes_the_value_encoder_and_is_validated():
     assert policy.model.value_encoder.in_dim == 36
     obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
     assert policy.predict_action_chunk({**obs, "observation.episode_value": torch.randn(2, 36)}).shape[0] == 2
+    both = make_config(
+        use_images=False,
+        design="key_value",
+        value_representation="trajectory+occupancy",
+        occupancy_grid=(4, 3),
+    )
+    assert both.value_input_dim() == both.value_points * S + 36
     with pytest.raises(ValueError, match="value_representation='heatmap' is not supported"):
         make_config(use_images=False, design="key_value", value_representation="heatmap")
     with pytest.raises(ValueError, match="occupancy_grid must give >= 1 cells per axis"):
