@@ -164,10 +164,9 @@ def test_malformed_prompt_set(tmp_path, library, encoder_dir):
         run(step, observation(), "close_drawer")
 
 
-def test_an_occupancy_library_is_built_from_the_datasets_own_frames(tiny_dataset, encoder_dir, prompt_dir):
+def tiny_dataset_config(tiny_dataset, encoder_dir, prompt_dir, **kwargs) -> ViPConfig:
+    """The shipped defaults on the tiny dataset's features, its prompts and k = 2; ``kwargs`` override."""
     from lerobot.utils.feature_utils import dataset_to_policy_features
-
-    from lerobot_vip.episode_values import episode_values_from_dataset_root, standardise
 
     features = dataset_to_policy_features(tiny_dataset.meta.features)
     config = ViPConfig(
@@ -177,10 +176,18 @@ def test_an_occupancy_library_is_built_from_the_datasets_own_frames(tiny_dataset
         encoder_path=str(encoder_dir),
         prompt_set=str(prompt_dir / "prompts.json"),
         knn_k="2",
-        value_representation="occupancy",
-        occupancy_grid=(3, 3),
+        **kwargs,
     )
     config.validate_features()
+    return config
+
+
+def test_an_occupancy_library_is_built_from_the_datasets_own_frames(tiny_dataset, encoder_dir, prompt_dir):
+    from lerobot_vip.episode_values import episode_values_from_dataset_root, standardise
+
+    config = tiny_dataset_config(
+        tiny_dataset, encoder_dir, prompt_dir, value_representation="occupancy", occupancy_grid=(3, 3)
+    )
     pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
     step = next(s for s in pre.steps if isinstance(s, ViPPromptRetrievalStep))
     _, raw = episode_values_from_dataset_root(tiny_dataset.root, "occupancy", 13, grid=(3, 3))
@@ -191,18 +198,7 @@ def test_an_occupancy_library_is_built_from_the_datasets_own_frames(tiny_dataset
 def test_pipeline_built_from_dataset_saves_and_reloads_the_library(
     tmp_path, tiny_dataset, encoder_dir, prompt_dir
 ):
-    from lerobot.utils.feature_utils import dataset_to_policy_features
-
-    features = dataset_to_policy_features(tiny_dataset.meta.features)
-    config = ViPConfig(
-        device="cpu",
-        input_features={k: v for k, v in features.items() if k != "action"},
-        output_features={"action": features["action"]},
-        encoder_path=str(encoder_dir),
-        prompt_set=str(prompt_dir / "prompts.json"),
-        knn_k="2",
-    )
-    config.validate_features()
+    config = tiny_dataset_config(tiny_dataset, encoder_dir, prompt_dir)
     pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
     pre.save_pretrained(tmp_path / "proc")
     loaded = PolicyProcessorPipeline.from_pretrained(
