@@ -114,10 +114,9 @@ class ViPConfig(PreTrainedConfig):
         value_representation: what v^r holds (key/value design): "trajectory" (default: ``value_points``
             resampled frames, a time-indexed plan), "occupancy" (order-free: where the hand went and which way
             it moved there, on ``occupancy_grid``; ``episode_values.occupancy_flow``) or "trajectory+occupancy"
-            (the two side by side). The mean of k trajectories
-            that make the same move at different times or from different sides points nowhere in particular; the
-            mean of k occupancy-and-flow maps is the map of their pooled frames (docs/policy_ceiling.md, "An
-            order-free value").
+            (the two side by side). The mean of k trajectories that make the same move at different times or from
+            different sides points nowhere in particular; the mean of k occupancy-and-flow maps is the map of
+            their pooled frames (docs/policy_ceiling.md, "An order-free value").
         occupancy_grid: cells per axis of the occupancy grid over the first len(grid) dimensions of
             ``value_key`` (TableTop: x, y, z of the end effector), spanning the library's 1st-99th percentile.
         value_dim: size of the value code g_psi(v^r) fed to the trunk (key/value design).

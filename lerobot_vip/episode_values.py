@@ -12,7 +12,7 @@ g_psi(v^r) instead, where
 
 or, with ``--policy.value_representation=occupancy``, an order-free summary of the same trajectory (where the
 hand went and which way it moved there, ``occupancy_flow``), whose mean over k episodes is again such a summary
-instead of the blur of k paths taken at different times and places;
+instead of the blur of k paths taken at different times and places (``trajectory+occupancy``: both side by side);
 
 and g_psi is a small network trained end to end with the policy (``modeling_vip.ViPValueEncoder``), as latent
 plans are learned from play. Zero-shot still holds: v^r is read from the unlabelled play data, and g_psi never
@@ -105,8 +105,12 @@ def episode_trajectories_from_dataset_root(
     """v^r for every episode of a LeRobotDataset (v3 layout): episode_index (N,) and raw values (N, points * S).
     ``key`` may join several per-frame features with "+"; their frames are concatenated (S = the summed sizes)."""
     ids, per_episode = episode_frames_from_dataset_root(root, key)
-    values = [resample_trajectory(frames, points).reshape(-1) for frames in per_episode]
-    return ids, torch.from_numpy(np.stack(values))
+    return ids, trajectory_values(per_episode, points)
+
+
+def trajectory_values(per_episode: list[np.ndarray], points: int) -> torch.Tensor:
+    """N episodes' frames (L_i, S) -> (N, points * S): each resampled to ``points`` frames and flattened."""
+    return torch.from_numpy(np.stack([resample_trajectory(f, points).reshape(-1) for f in per_episode]))
 
 
 def occupancy_bounds(
@@ -165,14 +169,19 @@ def episode_occupancy_from_dataset_root(
     """``occupancy_flow`` of every episode of a LeRobotDataset, on one grid spanning the library's positions:
     episode_index (N,) and raw values (N, C * (1 + A))."""
     ids, per_episode = episode_frames_from_dataset_root(root, key)
+    return ids, occupancy_values(per_episode, tuple(grid), key)
+
+
+def occupancy_values(per_episode: list[np.ndarray], grid: tuple[int, ...], key: str) -> torch.Tensor:
+    """N episodes' frames (L_i, S) -> (N, C * (1 + A)): ``occupancy_flow`` on one grid spanning all their
+    positions (``key`` names the feature in errors)."""
     if len(grid) == 0 or min(grid) < 1 or len(grid) > per_episode[0].shape[1]:
         raise ValueError(
             f"occupancy_grid {list(grid)} must give >= 1 cells along each of 1..{per_episode[0].shape[1]} axes "
             f"(the first dimensions of '{key}')."
         )
     low, high = occupancy_bounds(per_episode, len(grid))
-    values = [occupancy_flow(frames, tuple(grid), low, high) for frames in per_episode]
-    return ids, torch.from_numpy(np.stack(values))
+    return torch.from_numpy(np.stack([occupancy_flow(f, grid, low, high) for f in per_episode]))
 
 
 def episode_values_from_dataset_root(
@@ -185,17 +194,17 @@ def episode_values_from_dataset_root(
     """The raw values v^r of every episode in the chosen ``representation`` (``VALUE_REPRESENTATIONS``):
     "trajectory" (``points`` resampled frames), "occupancy" (``occupancy_flow`` on ``grid``) or both side by side,
     "trajectory+occupancy" ((N, points * S + C * (1 + A)): the plan in time and the map without it)."""
-    if representation == "trajectory":
-        return episode_trajectories_from_dataset_root(root, points, key)
-    if representation == "occupancy":
-        return episode_occupancy_from_dataset_root(root, tuple(grid), key)
-    if representation == "trajectory+occupancy":
-        ids, trajectories = episode_trajectories_from_dataset_root(root, points, key)
-        _, occupancy = episode_occupancy_from_dataset_root(root, tuple(grid), key)
-        return ids, torch.cat([trajectories, occupancy], dim=1)
-    raise ValueError(
-        f"value_representation={representation!r} is not supported; choose one of {VALUE_REPRESENTATIONS}."
-    )
+    if representation not in VALUE_REPRESENTATIONS:
+        raise ValueError(
+            f"value_representation={representation!r} is not supported; choose one of {VALUE_REPRESENTATIONS}."
+        )
+    ids, per_episode = episode_frames_from_dataset_root(root, key)  # read once for either part
+    parts = []
+    if "trajectory" in representation:
+        parts.append(trajectory_values(per_episode, points))
+    if "occupancy" in representation:
+        parts.append(occupancy_values(per_episode, tuple(grid), key))
+    return ids, torch.cat(parts, dim=1)
 
 
 def scene_changes_from_dataset_root(
