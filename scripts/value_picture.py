@@ -43,7 +43,12 @@ def main() -> None:
     if args.out.exists():
         raise SystemExit(f"{args.out} exists; remove it or give another path.")
     grid = tuple(int(c) for c in args.grid.split(","))
-    episodes = json.loads((args.dataset / "meta" / "vip_episode_outcomes.json").read_text())["episodes"]
+    outcomes_file = args.dataset / "meta" / "vip_episode_outcomes.json"
+    if not outcomes_file.is_file():
+        raise SystemExit(
+            f"{outcomes_file} is missing: build the play dataset with dataset_builders.build_play_dataset."
+        )
+    episodes = json.loads(outcomes_file.read_text())["episodes"]
     _, frames = episode_frames_from_dataset_root(args.dataset, "observation.state")
     _, scene = episode_frames_from_dataset_root(args.dataset, "observation.environment_state")
     low, high = occupancy_bounds(frames, len(grid))

@@ -23,7 +23,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lerobot_vip.episode_values import episode_values_from_dataset_root, standardise
+from lerobot_vip.episode_values import (
+    episode_frames_from_dataset_root,
+    occupancy_values,
+    standardise,
+    trajectory_values,
+)
 
 TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 
@@ -76,12 +81,11 @@ def main() -> None:
         )
     episodes = json.loads(outcomes_file.read_text())["episodes"]
     positives = {t: np.array([bool(e["success"][t]) for e in episodes]) for t in TASKS}
-    spaces = {"trajectory": episode_values_from_dataset_root(args.dataset, "trajectory", args.points)[1]}
+    _, frames = episode_frames_from_dataset_root(args.dataset)  # read once for every space
+    spaces = {"trajectory": trajectory_values(frames, args.points)}
     for grid in args.grids:
         cells = tuple(int(c) for c in grid.split(","))
-        spaces[f"occupancy {grid}"] = episode_values_from_dataset_root(
-            args.dataset, "occupancy", 0, grid=cells
-        )[1]
+        spaces[f"occupancy {grid}"] = occupancy_values(frames, cells, "observation.state")
     report = {"dataset": str(args.dataset), "spaces": {}}
     for name, values in spaces.items():
         result = separability(values, positives)
