@@ -1,5 +1,7 @@
 """eval.policy_ceiling: oracle / random / sweep conditions, through LeRobot's rollout on a tiny checkpoint."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -319,3 +321,31 @@ def test_the_sweep_is_default_chosen_or_switched_off_by_name():
     for bad in (["--sweep"], ["--sweep", "0.5", "--no-sweep"]):
         with pytest.raises(SystemExit):
             parse([*base, *bad])
+
+
+def test_success_curves_merge_a_checkpoints_files_and_find_where_they_pass_50(tmp_path):
+    """scripts/success_curve.py: two ceiling files of one checkpoint make one curve (p = 1 from oracle_k, the
+    random control left out), the mean over checkpoints is taken per p, and the 50% crossing is interpolated."""
+    from scripts.success_curve import first_pass, summarise
+
+    def ceiling_file(name, checkpoint, successes):
+        cells = [
+            {"variant": 4, "task": "close_drawer", "condition": c, "success": s} for c, s in successes.items()
+        ]
+        path = tmp_path / name
+        path.write_text(json.dumps({"runs": [{"checkpoint": checkpoint, "cells": cells}]}))
+        return path
+
+    files = [
+        ceiling_file("a.json", "ckpt_a", {"oracle_k": 0.9, "random": 0.05, "sweep_p0.5": 0.4}),
+        ceiling_file("a_more.json", "ckpt_a", {"sweep_p0": 0.0}),
+        ceiling_file("b.json", "ckpt_b", {"oracle_k": 0.7, "sweep_p0.5": 0.2}),
+    ]
+    (row,) = summarise({"trajectory": files})
+    assert row["precision"] == [0.0, 0.5, 1.0]
+    assert row["success_mean"] == pytest.approx([0.0, 30.0, 80.0])
+    assert row["checkpoints"] == ["ckpt_a", "ckpt_b"]
+    assert row["passes_50_at"] == pytest.approx(0.5 + 20 / 50 * 0.5)
+    assert first_pass([(0.0, 10.0), (1.0, 40.0)]) is None and first_pass([(0.25, 60.0)]) == 0.25
+    with pytest.raises(FileNotFoundError, match="no such eval.policy_ceiling"):
+        summarise({"x": [tmp_path / "missing.json"]})

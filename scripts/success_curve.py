@@ -1,0 +1,139 @@
+"""success(p) per task, for one or more designs, from ``eval.policy_ceiling --json`` files (issue 9).
+
+success(p) is the policy's success when it is handed the aggregate of k library values of which round(p k) come
+from episodes that do the task (``sweep_p<p>``; ``oracle_k`` is p = 1): the curve that says what translation
+precision the bridge must reach. Each ``--series LABEL FILE [FILE ...]`` names a design and the ceiling files of
+its checkpoints (several files of one checkpoint, e.g. a run with p = 0.25, 0.5 and one with p = 0, 0.75, are
+merged by checkpoint path). Prints, per design, variant and task, the mean over checkpoints at each p, every
+checkpoint's value, and the precision at which the mean first passes 50% (linear between measured p); draws one
+panel per (variant, task) with a line per design; ``--json`` writes the same numbers.
+
+    PYTHONPATH=. python -m scripts.success_curve \\
+        --series trajectory outputs/bench_size/trajectory_seed0.json outputs/bench_size/trajectory_seed0_p0_p075.json \\
+        --series occupancy outputs/bench_size/occupancy_seed0.json outputs/bench_size/occupancy_seed0_p0_p075.json \\
+        --out docs/images/success_p.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from eval.benchmark.plots import HEIGHT, WIDTH, line_plot
+
+PASS_LEVEL = 50.0  # success %, the level the issue asks the crossing of
+
+
+def condition_precision(condition: str) -> float | None:
+    """``oracle_k`` -> 1.0, ``sweep_p0.25`` -> 0.25; any other condition (random, library_mean, ...) -> None."""
+    if condition == "oracle_k":
+        return 1.0
+    if condition.startswith("sweep_p"):
+        return float(condition[len("sweep_p") :])
+    return None
+
+
+def read_series(files: list[Path]) -> dict[tuple[int, str], dict[float, dict[str, float]]]:
+    """Ceiling files -> {(variant, task): {p: {checkpoint: success %}}}."""
+    curves: dict[tuple[int, str], dict[float, dict[str, float]]] = defaultdict(lambda: defaultdict(dict))
+    for path in files:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such eval.policy_ceiling --json file.")
+        result = json.loads(path.read_text())
+        if "runs" not in result:
+            raise ValueError(f"{path} holds no 'runs': is it an eval.policy_ceiling --json file?")
+        for run in result["runs"]:
+            for cell in run["cells"]:
+                p = condition_precision(cell["condition"])
+                if p is not None:
+                    curves[(cell["variant"], cell["task"])][p][run["checkpoint"]] = 100.0 * cell["success"]
+    return curves
+
+
+def first_pass(points: list[tuple[float, float]], level: float = PASS_LEVEL) -> float | None:
+    """The smallest p at which the piecewise-linear curve through ``points`` (p ascending) reaches ``level``."""
+    if points and points[0][1] >= level:
+        return points[0][0]
+    for (p0, s0), (p1, s1) in zip(points, points[1:], strict=False):
+        if s0 < level <= s1:
+            return p0 + (level - s0) / (s1 - s0) * (p1 - p0)
+    return None
+
+
+def summarise(series: dict[str, list[Path]]) -> list[dict]:
+    rows = []
+    for label, files in series.items():
+        for (variant, task), by_p in sorted(read_series(files).items()):
+            ps = sorted(by_p)
+            means = [float(np.mean(list(by_p[p].values()))) for p in ps]
+            rows.append({
+                "design": label, "variant": variant, "task": task, "precision": ps, "success_mean": means,
+                "success_per_checkpoint": [by_p[p] for p in ps],
+                "checkpoints": sorted({c for p in ps for c in by_p[p]}),
+                "passes_50_at": first_pass(list(zip(ps, means, strict=True))),
+            })  # fmt: skip
+    return rows
+
+
+def draw(rows: list[dict], out: Path) -> None:
+    """One line_plot panel per (variant, task), a line per design, pasted into one grid image."""
+    panels = sorted({(r["variant"], r["task"]) for r in rows})
+    variants = sorted({v for v, _ in panels})
+    tasks = sorted({t for _, t in panels})
+    grid = Image.new("RGB", (WIDTH * len(tasks), HEIGHT * len(variants)), "white")
+    with tempfile.TemporaryDirectory() as tmp:
+        for variant, task in panels:
+            lines = {
+                r["design"]: list(zip(r["precision"], r["success_mean"], strict=True))
+                for r in rows
+                if (r["variant"], r["task"]) == (variant, task)
+            }
+            first, *rest = lines
+            png = line_plot(
+                lines[first], Path(tmp) / "panel.png", "translation precision p", "success %",
+                f"variant {variant}, {task}", more={d: lines[d] for d in rest}, label=first,
+            )  # fmt: skip
+            grid.paste(Image.open(png), (WIDTH * tasks.index(task), HEIGHT * variants.index(variant)))
+    grid.save(out)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--series", nargs="+", action="append", required=True, metavar=("LABEL", "FILE"),
+        help="a design's label, then its checkpoints' eval.policy_ceiling --json files",
+    )  # fmt: skip
+    parser.add_argument("--out", type=Path, default=None, help="the PNG to write (refused if it exists)")
+    parser.add_argument("--json", type=Path, default=None, help="the numbers as JSON (refused if it exists)")
+    args = parser.parse_args()
+    if any(len(s) < 2 for s in args.series):
+        parser.error("each --series needs a label and at least one file")
+    for path in (args.out, args.json):
+        if path is not None and path.exists():
+            parser.error(f"{path} exists: remove it or choose another path (it is never overwritten)")
+    rows = summarise({s[0]: [Path(f) for f in s[1:]] for s in args.series})
+    for r in rows:
+        crossing = "never" if r["passes_50_at"] is None else f"p = {r['passes_50_at']:.2f}"
+        per_p = ", ".join(
+            f"p={p:g}: {m:.0f} ({'/'.join(f'{v:.0f}' for v in per.values())})"
+            for p, m, per in zip(r["precision"], r["success_mean"], r["success_per_checkpoint"], strict=True)
+        )
+        print(f"{r['design']:12s} v{r['variant']} {r['task']:18s} {per_p}; passes 50% at {crossing}")
+    if args.out is not None:
+        draw(rows, args.out)
+        print(f"wrote {args.out}")
+    if args.json is not None:
+        args.json.write_text(json.dumps({"rows": rows}, indent=1))
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
