@@ -26,6 +26,7 @@ import numpy as np
 from PIL import Image
 
 from eval.benchmark.plots import HEIGHT, WIDTH, line_plot
+from eval.provenance import provenance, write_result
 
 PASS_LEVEL = 50.0  # success %, the level the issue asks the crossing of
 
@@ -131,7 +132,13 @@ def main() -> None:
         draw(rows, args.out)
         print(f"wrote {args.out}")
     if args.json is not None:
-        args.json.write_text(json.dumps({"rows": rows}, indent=1))
+        inputs = []
+        for series in args.series:
+            for path in series[1:]:
+                result = json.loads(Path(path).read_text())
+                inputs.append({"design": series[0], "file": path, "command": result.get("command"),
+                               "machine": result.get("machine")})  # fmt: skip
+        write_result(args.json, {**provenance("scripts.success_curve"), "inputs": inputs, "rows": rows})
         print(f"wrote {args.json}")
 
 
