@@ -68,6 +68,9 @@ def first_pass(points: list[tuple[float, float]], level: float = PASS_LEVEL) -> 
 
 
 def summarise(series: dict[str, list[Path]]) -> list[dict]:
+    """{design: files} -> one row per (design, variant, task): the measured p ascending, the mean success over the
+    checkpoints measured at each p (a p measured on fewer checkpoints is the mean of those; every checkpoint's value
+    is kept beside it) and where that mean first passes 50%."""
     rows = []
     for label, files in series.items():
         for (variant, task), by_p in sorted(read_series(files).items()):
