@@ -123,7 +123,10 @@ def main() -> None:
     for path in (args.out, args.json):
         if path is not None and path.exists():
             parser.error(f"{path} exists: remove it or choose another path (it is never overwritten)")
-    rows = summarise({s[0]: [Path(f) for f in s[1:]] for s in args.series})
+    try:
+        rows = summarise({s[0]: [Path(f) for f in s[1:]] for s in args.series})
+    except (FileNotFoundError, ValueError) as err:  # a missing or foreign file: named, no traceback
+        parser.error(str(err))
     for r in rows:
         crossing = "never" if r["passes_50_at"] is None else f"p = {r['passes_50_at']:.2f}"
         per_p = ", ".join(
