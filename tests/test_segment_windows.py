@@ -1,0 +1,118 @@
+"""dataset_builders.build_segment_windows: each play segment s >= 1 with its reach as an episode, keyed on s alone."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dataset_builders.build_play_dataset import OUTCOMES_FILE, load_episode_outcomes
+from dataset_builders.build_play_dataset import main as build_play
+from dataset_builders.build_segment_windows import (
+    SEGMENT_STATE,
+    main,
+    read_play_episodes,
+    segment_outcomes,
+    segment_state,
+)
+from lerobot_vip.envs.tabletop.tasks import ENV_STATE_DIM
+
+L = 20
+
+
+@pytest.fixture(scope="module")
+def play(tmp_path_factory, encoder_dir):
+    out = tmp_path_factory.mktemp("windows") / "play"
+    build_play(["--out", str(out), "--episodes", "2", "--workers", "1", "--image-size", "32", "--seed", "3",
+                "--encoder", str(encoder_dir)])  # fmt: skip
+    return out
+
+
+@pytest.fixture(scope="module")
+def windows(play):
+    out = play.with_name("windows")
+    main(["--play", str(play), "--out", str(out)])  # the encoder read from the play's meta/vip_embedding.json
+    return out
+
+
+def test_every_later_segment_becomes_a_window_of_its_reach_and_itself(play, windows):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/vip_tabletop_windows", root=windows)
+    assert ds.meta.total_episodes == 4  # 2 play episodes x segments 1 and 2
+    assert set(ds.meta.episodes["length"]) == {2 * L}
+    assert SEGMENT_STATE in ds.meta.features
+    source = dict(read_play_episodes(play))
+    cut = dict(read_play_episodes(windows))  # (the same reader: image features decoded from their PNGs)
+    labels = load_episode_outcomes(windows)["episodes"]
+    for w, label in enumerate(labels):
+        e, s = label["source_episode"], label["segment"]
+        assert (e, s) == (w // 2, 1 + w % 2)
+        frames = slice((s - 1) * L, (s + 1) * L)
+        for column in ("observation.image", "observation.state", "action", "observation.environment_state"):
+            np.testing.assert_array_equal(cut[w][column], source[e][column][frames])
+
+
+def test_the_value_feature_is_the_segment_with_its_start_held_over_the_reach(play, windows):
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(next(windows.glob("data/*/*.parquet")), columns=["episode_index", SEGMENT_STATE])
+    value = np.stack(table.column(SEGMENT_STATE).to_numpy(zero_copy_only=False))
+    episodes = table.column("episode_index").to_numpy()
+    states = dict(read_play_episodes(play))[0]["observation.state"]
+    second = value[episodes == 1]  # window of play episode 0, segment 2
+    np.testing.assert_array_equal(second[:L], np.repeat(states[2 * L][None], L, axis=0))
+    np.testing.assert_array_equal(second[L:], states[2 * L :])
+    np.testing.assert_array_equal(segment_state(states, 2, L), second)
+
+
+def test_the_key_is_the_embedding_of_the_segment_alone(play, windows, pixel_encoder):
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(
+        next(windows.glob("data/*/*.parquet")), columns=["episode_index", "observation.video_embedding"]
+    )
+    keys = np.stack(table.column("observation.video_embedding").to_numpy(zero_copy_only=False))
+    episodes = table.column("episode_index").to_numpy()
+    frames = dict(read_play_episodes(play))[1]["observation.image"]
+    for w, s in ((2, 1), (3, 2)):  # play episode 1's windows
+        expected = pixel_encoder.encode(frames[s * L : (s + 1) * L])
+        np.testing.assert_allclose(keys[episodes == w], np.repeat(expected[None], 2 * L, axis=0), atol=1e-6)
+    assert not np.allclose(keys[episodes == 2][0], keys[episodes == 3][0])
+
+
+def test_labels_say_what_each_segment_did_from_its_own_start(windows):
+    meta = json.loads((windows / OUTCOMES_FILE).read_text())
+    assert meta["segment_length"] == L and "Evaluation-only" in meta["note"]
+    states = np.zeros((60, ENV_STATE_DIM))
+    states[:, 7] = 0.10  # the drawer open throughout ...
+    states[30:, 7] = 0.01  # ... until segment 1 closes it
+    states[45:, 1] = 0.04  # segment 2 pushes the mug 4 cm forward
+    per_segment = segment_outcomes(states, L)
+    assert [o["close_drawer"] for o in per_segment] == [False, True, False]  # closed already when 2 began
+    assert [o["push_cup_forward"] for o in per_segment] == [False, False, True]
+
+
+def test_an_existing_output_is_refused_and_a_leftover_partial_is_rebuilt(play, windows, tmp_path):
+    stamp = sorted(p.name for p in windows.rglob("*"))
+    with pytest.raises(SystemExit, match="exists"):
+        main(["--play", str(play), "--out", str(windows)])
+    assert sorted(p.name for p in windows.rglob("*")) == stamp
+    out = tmp_path / "again"
+    (tmp_path / "again.partial").mkdir()
+    (tmp_path / "again.partial" / "half_written").write_text("x")
+    main(["--play", str(play), "--out", str(out)])
+    assert not (tmp_path / "again.partial").exists() and (out / "meta/info.json").is_file()
+
+
+def test_another_encoder_or_a_foreign_folder_is_refused(play, tmp_path):
+    from lerobot_vip.encoders import PixelStatsEncoder, PixelStatsEncoderConfig
+
+    other = PixelStatsEncoder(
+        PixelStatsEncoderConfig(embedding_dim=8, num_frames=4, image_size=16, grid_size=4)
+    )
+    other_dir = other.save_pretrained(tmp_path / "other")
+    with pytest.raises(Exception, match="not the one that embedded"):
+        main(["--play", str(play), "--out", str(tmp_path / "w"), "--encoder", str(other_dir)])
+    with pytest.raises(SystemExit, match="not a LeRobotDataset root"):
+        main(["--play", str(tmp_path), "--out", str(tmp_path / "w2")])
+    assert not (tmp_path / "w").exists() and not (tmp_path / "w2").exists()
