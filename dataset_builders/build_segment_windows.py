@@ -63,7 +63,7 @@ def segment_outcomes(env_states: np.ndarray, segment_length: int) -> list[dict[s
         window = np.asarray(env_states[start : start + segment_length + 1])  # (L + 1, 9)
         done = achieved_tasks(window)
         done["close_drawer"] = done["close_drawer"] and abs(window[0, 7]) >= DRAWER_CLOSED
-        out.append(done)
+        out.append({task: bool(success) for task, success in done.items()})  # (numpy bools do not serialise)
     return out
 
 

@@ -29,28 +29,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from dataset_builders.build_segment_windows import segment_outcomes
 from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
 from eval.provenance import provenance, write_result
 from eval.replay_ceiling import load_episode_columns, track_plan
 
 MODES = ("episode_mean", "segment_mean", "segment_one")
-
-
-def segment_success(task: str, env_states: np.ndarray, segment_length: int) -> list[bool]:
-    """Per segment of one episode: whether that segment did ``task``, judged from its own first state.
-
-    close_drawer (an end-state test) counts only where the drawer was still open when the segment began.
-    """
-    from lerobot_vip.envs.tabletop.tasks import DRAWER_CLOSED, task_success
-
-    out = []
-    for start in range(0, len(env_states) - 1, segment_length):
-        window = env_states[start : start + segment_length + 1]  # (21, 9): the segment and the frame after
-        done = task_success(task, window[0], window[1:])
-        if task == "close_drawer":
-            done = done and abs(window[0, 7]) >= DRAWER_CLOSED
-        out.append(done)
-    return out
 
 
 def segment_plans(state: np.ndarray, segment_length: int, points: int) -> list[np.ndarray]:
@@ -104,7 +88,8 @@ def main(argv: list[str] | None = None) -> None:
         pos_episodes = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]]
         pos_segments = []  # (episode, segment index, plan (segment_points, 4))
         for e, cols in recorded.items():
-            done = segment_success(task, cols["observation.environment_state"], args.segment_length)
+            per_segment = segment_outcomes(cols["observation.environment_state"], args.segment_length)
+            done = [o[task] for o in per_segment]
             plans = segment_plans(cols["observation.state"], args.segment_length, args.segment_points)
             pos_segments += [(e, s, plans[s]) for s in range(len(done)) if done[s]]
         by_segment = np.bincount([s for _, s, _ in pos_segments], minlength=steps // args.segment_length)

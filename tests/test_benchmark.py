@@ -176,6 +176,39 @@ def test_report_puts_object_centric_play_beside_the_papers_play_with_its_control
     assert "50.0" not in zero_shot  # a named variant's rows are never mixed into the paper's table
 
 
+def test_report_puts_segment_windows_beside_the_play_episodes_each_with_its_controls(tmp_path):
+    def cell(row, task, success, seed=0, **kw):
+        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
+                "episodes": 10, "success": success, **kw}  # fmt: skip
+
+    tasks = SIZES["smoke"].tasks
+    prompted = dict(tier="wild", prompt=0, translation_precision=0.3, k=4, library_base_rate=0.2)
+    cells = [cell("random_play", t, 0.1, seed=None) for t in tasks]
+    cells += [cell("vip", t, 0.25, **prompted) for t in tasks]
+    cells += [cell("vip_random", t, 0.05, library_base_rate=0.2) for t in tasks]
+    cells += [cell("vip_oracle", t, 0.6) for t in tasks]
+    assert "## A library of segment windows" not in build_report(_results(cells), tmp_path)  # not run
+    windows = {**prompted, "translation_precision": 0.4, "library_base_rate": 0.1}
+    cells += [cell("vip_segment_windows", t, 0.35, **windows) for t in tasks]
+    cells += [cell("vip_segment_windows", t, 0.45, seed=1, **windows) for t in tasks]
+    cells += [cell("vip_segment_windows_random", t, 0.02) for t in tasks]
+    cells += [cell("vip_segment_windows_oracle", t, 0.95) for t in tasks]
+    text = build_report(_results(cells), tmp_path)
+    lines = text.split("## A library of segment windows")[1].split("\n## ")[0].splitlines()
+    assert "| ViP (Ours), play episodes | 25.0 | 25.0 |" in lines
+    assert "| ViP (Oracle, k), play episodes | 60.0 | 60.0 |" in lines
+    assert "| ViP (Ours), segment windows | 40.0 (7.1) | 40.0 (7.1) |" in lines  # mean and sd over two seeds
+    assert "| ViP (Random), segment windows | 2.0 | 2.0 |" in lines
+    assert "| ViP (Oracle, k), segment windows | 95.0 | 95.0 |" in lines
+    per_task = next(line for line in lines if line.startswith(f"| 1 | {tasks[0]} |"))
+    assert (
+        per_task
+        == f"| 1 | {tasks[0]} | 25.0 | 5.0 | 60.0 | 40.0 (7.1) | 2.0 | 95.0 | 0.30 (0.20) | 0.40 (0.10) |"
+    )
+    zero_shot = text.split("## Table II layout")[1].split("\n## ")[0]
+    assert "95.0" not in zero_shot and "40.0" not in zero_shot  # its own section, not the paper's table
+
+
 def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_own_count():
     full = SIZES["full"]
     assert full.runs_at("vip", 1) and full.runs_at("k_ablation", 0) and not full.runs_at("k_ablation", 1)
@@ -210,6 +243,7 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "act_play",
         "object_play",
         "vip_object_play",
+        "vip_segment_windows",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -221,7 +255,15 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     object_rows = {  # the named play variant: ViP on object-centric play at each k, its controls at that k
         f"vip_object_play{c}_k{k}" for c in ("", "_random", "_oracle") for k in OBJECT_PLAY_K
     }
-    assert {c["row"] for c in results["cells"]} == {*rows, "separability", *controls, *at_k, *object_rows} - {
+    windows_controls = {"vip_segment_windows_random", "vip_segment_windows_oracle"}
+    assert {c["row"] for c in results["cells"]} == {
+        *rows,
+        "separability",
+        *controls,
+        *at_k,
+        *object_rows,
+        *windows_controls,
+    } - {  # fmt: skip
         "k_ablation_controls",
         "vip_object_play",
     }
@@ -233,6 +275,17 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         at = [c for c in results["cells"] if c["row"] == f"vip_object_play_k{k}"]
         assert sorted(c["task"] for c in at) == sorted(size.tasks) and {c["knn_k"] for c in at} == {k}
     assert "## Object-centric play" in report.read_text()
+    windows = json.loads(
+        (out / "s0" / "v1" / "play_windows" / "meta" / "vip_episode_outcomes.json").read_text()
+    )
+    assert len(windows["episodes"]) == 2 * size.play_episodes  # segments 1 and 2 of every play episode
+    windows_config = (
+        out / "s0" / "v1" / "train_vip_segment_windows" / "checkpoints" / "last" / "pretrained_model"
+    )
+    assert (
+        json.loads((windows_config / "config.json").read_text())["value_key"] == "observation.segment_state"
+    )
+    assert "## A library of segment windows" in report.read_text()
     random_at_k = [c for c in results["cells"] if c["row"] == f"vip_random_k{size.k_ablation[-1]}"]
     assert len(random_at_k) == len(size.tasks) and all(c["knn_k"] == size.k_ablation[-1] for c in random_at_k)
     assert {c["k"] for c in random_at_k} == {4}  # 25% of the 16-episode library

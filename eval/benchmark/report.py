@@ -57,6 +57,9 @@ LABELS = {
     "diffusion_expert": "LeRobot Diffusion, per-task labelled expert demos (upper reference, not zero-shot)",
     "object_play": "Object-centric play (named play variant) on the evaluation seeds",
     "vip_object_play": "ViP (Ours), object-centric play (named play variant)",
+    "vip_segment_windows": "ViP (Ours), a library of segment windows",
+    "vip_segment_windows_random": "ViP (Random), a library of segment windows",
+    "vip_segment_windows_oracle": "ViP (Oracle, k), a library of segment windows",
 }
 PROMPTED = (
     "human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic",
@@ -280,6 +283,7 @@ def build_report(results: dict, out: Path) -> str:
                          + " | ".join(f"{sep[t]['precision']:.2f} ({sep[t]['base_rate']:.2f})" for t in tasks) + " |")  # fmt: skip
 
     lines += _object_play_section(cells, size)
+    lines += _segment_windows_section(cells, size)
 
     # --- the k ablation (Fig. 4) -------------------------------------------------------------------
     k_rows = {c["row"] for c in cells if c["row"].startswith("vip_k")}
@@ -439,6 +443,67 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
                          for c in ("random", "oracle")]  # fmt: skip
             for k in ks:
                 wild = select(cells, row=f"vip_object_play_k{k}", variant=v, task=task, tier="wild")
+                vals.append(f"{np.mean([c['translation_precision'] for c in wild]):.2f} "
+                            f"({wild[0]['library_base_rate']:.2f})" if wild else "—")  # fmt: skip
+            lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")
+    return lines
+
+
+def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
+    """ViP on a library of segment windows beside ViP on the play episodes, each with its controls: per tier,
+    then per task with the translation precision of wild prompts against each library's base rate."""
+    variants, tasks = size["variants"], size["tasks"]
+    if not select(cells, row="vip_segment_windows"):
+        return []
+
+    def paper_tasks(row: str, **where) -> list[dict]:
+        return [c for c in select(cells, row=row, **where) if c["task"] in tasks]
+
+    w = "vip_segment_windows"  # (library, ours, its ViP (Random), its ViP (Oracle, k))
+    libraries = (
+        ("play episodes", "vip", "vip_random", "vip_oracle"),
+        ("segment windows", w, f"{w}_random", f"{w}_oracle"),
+    )
+    lines = ["", "## A library of segment windows (dataset_builders/build_segment_windows.py)", "",
+             "The same play episodes cut into windows: each play segment s >= 1 with the segment before it (its reach) "
+             "as an episode, keyed on segment s alone, its value the segment's own plan (`--policy.value_key="
+             "observation.segment_state`); ViP trained on it with the vip row's recipe and prompted by the same held-out "
+             "human videos, its ViP (Random) and ViP (Oracle, k) (windows whose segment did the task) beside it. The "
+             "paper's three tasks, success % (sd over training seeds).", ""]  # fmt: skip
+    header = "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |"
+    for tier in size["tiers"]:
+        lines += [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "", header,
+                  "|---|" + "---|" * (len(variants) + 1)]  # fmt: skip
+        table = [("Random play on the evaluation seeds", "random_play", {})]
+        for library, ours, random, oracle in libraries:
+            table += [(f"ViP (Ours), {library}", ours, {"tier": tier}), (f"ViP (Random), {library}", random, {}),
+                      (f"ViP (Oracle, k), {library}", oracle, {})]  # fmt: skip
+        for label, row, where in table:
+            if not select(cells, row=row):
+                continue
+            per_env = [_mean_sd(paper_tasks(row, variant=v, **where)) for v in variants]
+            avg = _mean_sd(paper_tasks(row, **where))
+            lines.append(f"| {label} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
+                         + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
+        lines.append("")
+    header = [f"{what}, {library}" for library, *_ in libraries
+              for what in (*(f"ours {t}" for t in size["tiers"]), "Random", "Oracle")]  # fmt: skip
+    header += [f"precision wild, {library} (base rate)" for library, *_ in libraries]
+    lines += [
+        "Per task:",
+        "",
+        "| variant | task | " + " | ".join(header) + " |",
+        "|---|---|" + "---|" * len(header),
+    ]
+    for v in variants:
+        for task in tasks:
+            vals = []
+            for _, ours, *controls in libraries:
+                vals += [_fmt(*_mean_sd(select(cells, row=ours, variant=v, task=task, tier=t))[:2])
+                         for t in size["tiers"]]  # fmt: skip
+                vals += [_fmt(*_mean_sd(select(cells, row=c, variant=v, task=task))[:2]) for c in controls]
+            for _, ours, *_ in libraries:
+                wild = select(cells, row=ours, variant=v, task=task, tier="wild")
                 vals.append(f"{np.mean([c['translation_precision'] for c in wild]):.2f} "
                             f"({wild[0]['library_base_rate']:.2f})" if wild else "—")  # fmt: skip
             lines.append(f"| {v} | {task} | " + " | ".join(vals) + " |")

@@ -47,6 +47,11 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | encoder and recipe as vip), at each k of OBJECT_PLAY_K (cells vip_object_play_k<k>) |
 |                      | with its controls at that k (vip_object_play_random_k<k>, _oracle_k<k>); the paper's |
 |                      | tasks                                                                               |
+| vip_segment_windows  | ViP (ours) on the same play cut into segment windows (each segment s >= 1 with its  |
+|                      | reach as an episode, keyed on the segment alone, the segment's own plan as value;   |
+|                      | dataset_builders/build_segment_windows.py), the vip row's recipe, with its controls |
+|                      | (vip_segment_windows_random, _oracle: windows whose segment did the task); the      |
+|                      | paper's tasks                                                                       |
 
 Zero-shot integrity: the encoders see human videos only, ViP and the *_play baselines never see a task
 label; the outcome labels of play episodes are read here for the oracle and random controls and for
@@ -68,6 +73,7 @@ from eval.benchmark.cells import CellStore, cell_id
 from eval.benchmark.sizes import (
     HELD_OUT_TASKS,
     OBJECT_PLAY_K,
+    SEGMENT_WINDOW_ROWS,
     TABLE_I_DEMO_VARIANTS,
     TABLE_I_ROWS,
     WORKSPACE_CLIPS_ROWS,
@@ -88,7 +94,9 @@ CONTROLS = (("vip_random", "random"), ("vip_oracle", "oracle_k"))  # (row, eval.
 NEEDS_DVD_FEATURES = ("vip_dvd", *TABLE_I_ROWS)  # rows that rank the library with a DVD discriminator
 # rows measured on a paper-design checkpoint (the prompt's own e^h can only condition a policy trained on e^r)
 ON_PAPER_DESIGN_CHECKPOINT = ("vip_paper_design", "human_video_as_input")
-ON_PLAY_DATA = (*ON_VIP_CHECKPOINT, *ON_PAPER_DESIGN_CHECKPOINT, "act_play", "diffusion_play")
+ON_PLAY_DATA = (
+    *ON_VIP_CHECKPOINT, *ON_PAPER_DESIGN_CHECKPOINT, "act_play", "diffusion_play", *SEGMENT_WINDOW_ROWS,
+)  # fmt: skip
 ROW_SETTINGS = {  # retrieval settings each prompted row overrides on its checkpoint's preprocessor
     "vip": {},
     "vip_cosine": {},
@@ -357,6 +365,8 @@ class Benchmark:
             self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_object_play"):
             self.object_play_cells(folder, logs, variant, seed, encoders, prompts)
+        if self.wants("vip_segment_windows"):
+            self.segment_window_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_cosine") and design != "key_value":
             # the paper's design reads its keys: the cosine row needs its own training
             play_cosine = stages.lerobot_dataset(
@@ -478,6 +488,42 @@ class Benchmark:
             for row, condition in CONTROLS:  # vip_random -> vip_object_play_random_k<k>
                 self.control_cells(f"{row.replace('vip_', 'vip_object_play_')}_k{k}", condition, policy, outcomes,
                                    variant, seed, knn_k=k, tasks=tasks)  # fmt: skip
+        policy.close()
+
+    def segment_window_cells(
+        self,
+        folder: Path,
+        logs: Path,
+        play: Path,
+        variant: int,
+        seed: int,
+        encoders: Path,
+        prompts: dict[str, Path],
+    ) -> None:
+        """The same play episodes as a library of segment windows (``stages.segment_windows``), ViP trained on it
+        with the vip row's recipe and each window's segment as its value (``--policy.value_key``): its prompted
+        cells (``vip_segment_windows``), its ViP (Random) and ViP (Oracle, k) controls (``vip_segment_windows_random``
+        / ``_oracle``: windows whose segment did the task) and its separability, the paper's tasks."""
+        from dataset_builders.build_segment_windows import SEGMENT_STATE
+
+        row, tasks = "vip_segment_windows", self.size.tasks
+        cells = [cell_id(f"separability_{row}", variant, "all", seed),
+                 *self.prompted_cell_ids(row, variant, seed, tuple(prompts), tasks),
+                 *(cell_id(f"{row}_{c}", variant, t, seed) for c in ("random", "oracle") for t in tasks)]  # fmt: skip
+        if self.store.stored(cells):
+            return  # measured: neither its library nor its training are needed
+        windows = stages.segment_windows(folder / "play_windows", play, logs / "play_windows.log")
+        self.store.note_data(f"{logs.name}/play_windows", windows)
+        checkpoint = self.train(folder, logs, row, windows, seed, ["--policy.type=vip",
+                                f"--policy.encoder_path={encoders / 'vip'}", *self.size.vip_args,
+                                f"--policy.value_key={SEGMENT_STATE}"])  # fmt: skip
+        policy = SavedPolicy(checkpoint)
+        outcomes = library_outcomes(windows, policy.retrieval.library.episode_index)
+        self.separability_cell(row, policy, outcomes, variant, seed)
+        self.prompted_cells(row, policy, outcomes, variant, seed, prompts, {}, tasks=tasks)
+        for control, condition in CONTROLS:  # vip_random -> vip_segment_windows_random
+            self.control_cells(control.replace("vip_", f"{row}_"), condition, policy, outcomes, variant, seed,
+                               tasks=tasks)  # fmt: skip
         policy.close()
 
     # --- training -----------------------------------------------------------------------------------

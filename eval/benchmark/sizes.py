@@ -143,6 +143,7 @@ ALL_ROWS: tuple[str, ...] = (
     "vip_dvd_unseen_demos",
     "object_play",
     "vip_object_play",
+    "vip_segment_windows",
 )
 # The paper's Table I (not zero-shot): the DVD similarity is trained on human videos plus labelled robot demos
 # collected in env 1 and its rearranged version (env 4) (those of the two a size evaluates; env 1 at least), of
@@ -161,9 +162,15 @@ OBJECT_PLAY_ROWS: tuple[str, ...] = ("object_play", "vip_object_play")
 # 3% is the vip row's own k; 5% and 10% are points of the full size's k ablation of the paper's play, so both plays
 # are compared at equal k (session 25's side runs on s0 v1's own prompts pointed to 6-15%: docs/policy_ceiling.md).
 OBJECT_PLAY_K: tuple[str, ...] = ("3%", "5%", "10%")
+# A library of segment windows (dataset_builders/build_segment_windows.py; issue 9): the same play episodes, each
+# segment s >= 1 with its reach as an episode, keyed on the segment alone, the value the segment's own plan
+# (--policy.value_key=observation.segment_state); ViP trained on it with the vip row's recipe, prompted by the same
+# human videos, with its ViP (Random) and ViP (Oracle, k) controls (vip_segment_windows_random / _oracle). The
+# paper's three tasks.
+SEGMENT_WINDOW_ROWS: tuple[str, ...] = ("vip_segment_windows",)
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
 EXPENSIVE_ROWS: tuple[str, ...] = (
-    "vip_cosine", "diffusion_play", "act_expert", "diffusion_expert", *OBJECT_PLAY_ROWS,
+    "vip_cosine", "diffusion_play", "act_expert", "diffusion_expert", *OBJECT_PLAY_ROWS, *SEGMENT_WINDOW_ROWS,
 )  # fmt: skip
 # The named workspace-clips variants: human clips filmed in the robot's workspace join the encoder's training (two
 # more human builds and two encoders per seed, ~8 min at the demo's size): measured by the smoke and full sizes.

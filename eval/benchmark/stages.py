@@ -19,6 +19,7 @@ Layout under ``--out`` (s = training seed, v = variant):
                                  --include-workspace-train
     s<s>/v<v>/play/              random-play LeRobotDataset embedded with f_theta (no task labels)
     s<s>/v<v>/play_cosine/       the same episodes embedded with backbone_cosine (the cosine row)
+    s<s>/v<v>/play_windows/      the same episodes cut into segment windows (the vip_segment_windows row)
     s<s>/v<v>/vip_cosine/        the key/value vip checkpoint re-keyed with those embeddings (the cosine row)
     s<s>/v<v>/play_agent_agnostic/  the same episodes rendered without the robot, embedded by that encoder
     s<s>/v<v>/vip_agent_agnostic/   the vip checkpoint re-keyed with those embeddings (lerobot_vip.rekey_library)
@@ -258,6 +259,18 @@ def lerobot_dataset(
     if agent_agnostic:
         cmd += ["--agent-agnostic"]
     run(cmd, log)
+    return path
+
+
+def segment_windows(path: Path, play: Path, log: Path) -> Path:
+    """``play`` cut into a library of segment windows (``dataset_builders.build_segment_windows``: each segment
+    s >= 1 with its reach as an episode, keyed on s alone by the encoder that embedded ``play``); reused once
+    complete (the builder writes a ``.partial`` folder and renames it)."""
+    if (path / "meta" / "info.json").exists():
+        print(f"reusing {path}")
+        return path
+    run([sys.executable, "-m", "dataset_builders.build_segment_windows", "--play", str(play), "--out", str(path)],
+        log)  # fmt: skip
     return path
 
 
