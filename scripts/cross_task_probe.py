@@ -34,8 +34,10 @@ ENDINGS: list[dict[str, bool]] = []
 
 
 def _record_endings() -> None:
-    """Wrap TableTopEnv.step so every finished episode leaves its six success tests in ENDINGS."""
+    """Wrap TableTopEnv.step so every finished episode leaves its six success tests in ENDINGS (once a process)."""
     original = tabletop_env.TableTopEnv.step
+    if getattr(original, "records_endings", False):
+        return
 
     def step(self, action):
         out = original(self, action)
@@ -43,6 +45,7 @@ def _record_endings() -> None:
             ENDINGS.append({name: bool(ok) for name, ok in out[4]["task_success"].items()})
         return out
 
+    step.records_endings = True
     tabletop_env.TableTopEnv.step = step
 
 

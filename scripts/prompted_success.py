@@ -90,8 +90,17 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--controls-seed", type=int, default=0, help="the draws' seed (the benchmark: its training seed)"
     )
+    parser.add_argument(
+        "--all-tests",
+        action="store_true",
+        help="also record every task's success test on each prompted episode (does a prompt of one task do another?)",
+    )
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
+    if args.all_tests:
+        from scripts.cross_task_probe import ENDINGS, _record_endings
+
+        _record_endings()  # every finished episode leaves all six success tests in ENDINGS
 
     policy = SavedPolicy(args.checkpoint)
     retrieval = policy.retrieval
@@ -116,6 +125,7 @@ def main(argv=None) -> None:
         for task in args.tasks:
             for i in tqdm(range(args.prompts_per_task), desc=f"{tier} {task}", leave=False):
                 rows = retrieval.retrieve_rows(prompt_set.video_for(task, i), settings)
+                first_ending = len(ENDINGS) if args.all_tests else 0
                 result = policy.rollout(
                     task, args.variant, args.episodes, eval_seed(args.variant, TASKS.index(task)),
                     retrieval.conditioning_for_rows(rows, settings),
@@ -125,6 +135,11 @@ def main(argv=None) -> None:
                     "translation_precision": float(outcomes[task][rows.numpy()].mean()), "k": len(rows),
                     "library_base_rate": float(outcomes[task].mean()), "episodes": args.episodes,
                 })  # fmt: skip
+                if args.all_tests:  # {task test: share of this prompt's episodes that pass it}
+                    endings = ENDINGS[first_ending:]
+                    cells[-1]["task_success"] = {
+                        t: float(np.mean([e[t] for e in endings])) for t in args.tasks
+                    }
     summary = {}
     for tier in args.tiers:
         per_task = {
@@ -139,6 +154,15 @@ def main(argv=None) -> None:
             f"{t} {v['success']:.1%} (precision {v['translation_precision']:.2f}, base {v['library_base_rate']:.2f})"
             for t, v in per_task.items()
         ) + f"  avg {np.mean([v['success'] for v in per_task.values()]):.1%}")  # fmt: skip
+    if args.all_tests:
+        for tier in args.tiers:
+            print(f"{tier}, prompted task (rows) x task done (columns), % of episodes:")
+            for task in args.tasks:
+                at = [c["task_success"] for c in cells if c["tier"] == tier and c["task"] == task]
+                print(
+                    f"  {task:<18} "
+                    + "  ".join(f"{t} {100 * np.mean([a[t] for a in at]):5.1f}" for t in args.tasks)
+                )
     result = {"checkpoint": str(args.checkpoint), "library": str(args.dataset), "variant": args.variant,
               "value_guidance": settings.get("value_guidance"), "cells": cells, "summary": summary}  # fmt: skip
     if args.base_rate:

@@ -261,20 +261,29 @@ def test_prompted_success_runs_the_benchmarks_prompted_cell_on_any_checkpoint(ta
     prompts = tmp_path / "prompts"
     prompts.mkdir()
     np.save(prompts / "wild_v1_close_drawer_0.npy", synthetic_episode_frames(np.random.default_rng(0), 0, 10))
-    (prompts / "wild_v1.json").write_text(json.dumps({"close_drawer": ["wild_v1_close_drawer_0.npy"]}))
+    (prompts / "wild_v1.json").write_text(
+        json.dumps({t: ["wild_v1_close_drawer_0.npy"] for t in ("close_drawer", "push_cup_forward")})
+    )
     out = tmp_path / "prompted.json"
     prompted_success(
         ["--checkpoint", str(checkpoint), "--dataset", str(play), "--prompts", str(prompts), "--tiers", "wild",
-         "--tasks", "close_drawer", "--prompts-per-task", "1", "--episodes", "1", "--base-rate", "--json", str(out)]
+         "--tasks", "close_drawer", "push_cup_forward", "--prompts-per-task", "1", "--episodes", "1", "--base-rate",
+         "--all-tests", "--json", str(out)]
     )  # fmt: skip
     result = json.loads(out.read_text())
-    (cell,) = result["cells"]
+    # the cup's prompt is the drawer's video (the prompt set maps both to it)
+    cell, cup_cell = result["cells"]
     assert cell["k"] >= 1 and cell["episodes"] == 1 and cell["success"] in (0.0, 1.0)
+    # every task's test on the prompted episodes; the prompted task's own is the cell's success
+    assert set(cell["task_success"]) == {"close_drawer", "push_cup_forward"}
+    assert cell["task_success"]["close_drawer"] == cell["success"]
+    assert cup_cell["task_success"]["push_cup_forward"] == cup_cell["success"]
     assert cell["translation_precision"] * cell["k"] == pytest.approx(
         round(cell["translation_precision"] * cell["k"])
     )
     assert result["base_rate"]["behaviour"] == "random" and set(result["base_rate"]["success"]) == {
-        "close_drawer"
+        "close_drawer",
+        "push_cup_forward",
     }
     assert result["command"].startswith("python -m scripts.prompted_success")
     with pytest.raises(ValueError, match="value_guidance must be > 0"):
