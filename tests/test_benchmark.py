@@ -65,6 +65,12 @@ def test_a_run_takes_rows_added_since_it_started_and_nothing_else(tmp_path):
         CellStore(tmp_path, "demo", {"rows": ["vip", "vip_new", "x"], "episodes": 9})
 
 
+def cell(row, task, success, seed=0, **kw):
+    """One stored cell of variant 1, 10 episodes."""
+    return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
+            "episodes": 10, "success": success, **kw}  # fmt: skip
+
+
 def _results(cells, version=BENCHMARK_VERSION):
     size = dataclasses.replace(SIZES["smoke"], held_out_tasks=(), tiers=("wild",))
     return {
@@ -97,10 +103,6 @@ def test_a_partial_report_shows_the_cells_so_far_and_says_it_is_unfinished(tmp_p
 
 
 def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
-    def cell(row, task, success, seed=0, **kw):
-        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
-                "episodes": 10, "success": success, **kw}  # fmt: skip
-
     prompted = dict(tier="wild", prompt=0, translation_precision=0.5, k=4, knn_k="1%", library_base_rate=0.1,
                     prompt_seconds=0.1, episode_seconds=0.4)  # fmt: skip
     cells = [cell("random_play", t, 0.1, seed=None) for t in SIZES["smoke"].tasks]
@@ -142,10 +144,6 @@ def test_report_puts_the_paper_and_the_controls_beside_ours(tmp_path):
 
 
 def test_report_puts_object_centric_play_beside_the_papers_play_with_its_controls_at_each_k(tmp_path):
-    def cell(row, task, success, seed=0, **kw):
-        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
-                "episodes": 10, "success": success, **kw}  # fmt: skip
-
     tasks = SIZES["smoke"].tasks
     prompted = dict(tier="wild", prompt=0, translation_precision=0.3, k=4, library_base_rate=0.2)
     cells = [cell("random_play", t, 0.1, seed=None) for t in tasks]
@@ -177,10 +175,6 @@ def test_report_puts_object_centric_play_beside_the_papers_play_with_its_control
 
 
 def test_report_puts_segment_windows_beside_the_play_episodes_each_with_its_controls(tmp_path):
-    def cell(row, task, success, seed=0, **kw):
-        return {"cell": f"{row}/{task}/{seed}", "row": row, "variant": 1, "task": task, "seed": seed,
-                "episodes": 10, "success": success, **kw}  # fmt: skip
-
     tasks = SIZES["smoke"].tasks
     prompted = dict(tier="wild", prompt=0, translation_precision=0.3, k=4, library_base_rate=0.2)
     cells = [cell("random_play", t, 0.1, seed=None) for t in tasks]

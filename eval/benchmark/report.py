@@ -374,6 +374,26 @@ def build_report(results: dict, out: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _method_lines(cells: list[dict], variants: list[int], tasks: list[str], table: list[tuple]) -> list[str]:
+    """One table line per measured (label, row, where) of ``table``: the mean success over ``tasks`` per env and on
+    average (sd over seeds); a row with a cell that has no success (fewer positives than k) is starred and footnoted."""
+    lines, starred = [], False
+    for label, row, where in table:
+        if not select(cells, row=row):
+            continue
+        measured = [c for c in select(cells, row=row, **where) if c["task"] in tasks]
+        per_env = [_mean_sd([c for c in measured if c["variant"] == v]) for v in variants]
+        avg = _mean_sd(measured)
+        short = any(c.get("success") is None for c in measured)  # too few positives for k
+        starred |= short
+        lines.append(f"| {label}{' *' if short else ''} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
+                     + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
+    if starred:
+        lines += ["", "\\* over the tasks the library has at least k positive episodes of (the others have no "
+                  "oracle)."]  # fmt: skip
+    return lines
+
+
 def _object_play_section(cells: list[dict], size: dict) -> list[str]:
     """The named play variant (object-centric play) beside the paper's play: per tier, ViP on each library at
     each k with its controls at that k and each play's own rate on the evaluation seeds; then per task."""
@@ -383,9 +403,6 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
     ks = [k for k in OBJECT_PLAY_K if select(cells, row=f"vip_object_play_k{k}")]
     if not ks:
         return []
-
-    def paper_tasks(row: str, **where) -> list[dict]:
-        return [c for c in select(cells, row=row, **where) if c["task"] in tasks]
 
     vip_k = next((c["knn_k"] for c in select(cells, row="vip")), None)
     lines = ["", "## Object-centric play (a named play variant, not the paper's play)", "",
@@ -408,21 +425,7 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
             table += [(f"ViP (Ours), object-centric play, k = {k}", f"vip_object_play_k{k}", {"tier": tier}),
                       (f"ViP (Random), object-centric play, k = {k}", f"vip_object_play_random_k{k}", {}),
                       (f"ViP (Oracle, k), object-centric play, k = {k}", f"vip_object_play_oracle_k{k}", {})]  # fmt: skip
-        starred = False
-        for label, row, where in table:
-            if not select(cells, row=row):
-                continue
-            per_env = [_mean_sd(paper_tasks(row, variant=v, **where)) for v in variants]
-            avg = _mean_sd(paper_tasks(row, **where))
-            short = any(
-                c.get("success") is None for c in paper_tasks(row, **where)
-            )  # too few positives for k
-            starred |= short
-            lines.append(f"| {label}{' *' if short else ''} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
-                         + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
-        if starred:
-            lines += ["", "\\* over the tasks the library has at least k positive episodes of (the others have no "
-                      "oracle)."]  # fmt: skip
+        lines += _method_lines(cells, variants, tasks, table)
         lines.append("")
     header = ["object play"] + [
         f"{what}, k = {k}" for k in ks for what in (*(f"ours {t}" for t in size["tiers"]), "Random", "Oracle")
@@ -456,9 +459,6 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
     if not select(cells, row="vip_segment_windows"):
         return []
 
-    def paper_tasks(row: str, **where) -> list[dict]:
-        return [c for c in select(cells, row=row, **where) if c["task"] in tasks]
-
     w = "vip_segment_windows"  # (library, ours, its ViP (Random), its ViP (Oracle, k))
     libraries = (
         ("play episodes", "vip", "vip_random", "vip_oracle"),
@@ -478,13 +478,7 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
         for library, ours, random, oracle in libraries:
             table += [(f"ViP (Ours), {library}", ours, {"tier": tier}), (f"ViP (Random), {library}", random, {}),
                       (f"ViP (Oracle, k), {library}", oracle, {})]  # fmt: skip
-        for label, row, where in table:
-            if not select(cells, row=row):
-                continue
-            per_env = [_mean_sd(paper_tasks(row, variant=v, **where)) for v in variants]
-            avg = _mean_sd(paper_tasks(row, **where))
-            lines.append(f"| {label} | " + " | ".join(_fmt(m, sd) for m, sd, _, _ in per_env)
-                         + f" | {_fmt(avg[0], avg[1])} |")  # fmt: skip
+        lines += _method_lines(cells, variants, tasks, table)
         lines.append("")
     header = [f"{what}, {library}" for library, *_ in libraries
               for what in (*(f"ours {t}" for t in size["tiers"]), "Random", "Oracle")]  # fmt: skip
