@@ -90,7 +90,9 @@ def test_labels_say_what_each_segment_did_from_its_own_start(windows):
     per_segment = segment_outcomes(states, L)
     assert [o["close_drawer"] for o in per_segment] == [False, True, False]  # closed already when 2 began
     assert [o["push_cup_forward"] for o in per_segment] == [False, False, True]
-    assert json.loads(json.dumps(per_segment)) == per_segment  # plain bools: the labels file takes them as they are
+    assert (
+        json.loads(json.dumps(per_segment)) == per_segment
+    )  # plain bools: the labels file takes them as they are
 
 
 def test_an_existing_output_is_refused_and_a_leftover_partial_is_rebuilt(play, windows, tmp_path):
