@@ -374,6 +374,13 @@ def build_report(results: dict, out: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _tier_table_head(tier: str, variants: list[int]) -> list[str]:
+    """The title and header of a per-tier method table: a column per env and the average."""
+    return [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "",
+            "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |",
+            "|---|" + "---|" * (len(variants) + 1)]  # fmt: skip
+
+
 def _method_lines(cells: list[dict], variants: list[int], tasks: list[str], table: list[tuple]) -> list[str]:
     """One table line per measured (label, row, where) of ``table``: the mean success over ``tasks`` per env and on
     average (sd over seeds); a row with a cell that has no success (fewer positives than k) is starred and footnoted."""
@@ -413,10 +420,8 @@ def _object_play_section(cells: list[dict], size: dict) -> list[str]:
              "over training seeds). The ks are the vip row's own and two points of the paper's play's k ablation (below), "
              "so the two plays meet at equal k; session 25's side runs on env 1, seed 0's own prompts had pointed to "
              "6-15% (docs/policy_ceiling.md).", ""]  # fmt: skip
-    header = "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |"
     for tier in size["tiers"]:
-        lines += [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "", header,
-                  "|---|" + "---|" * (len(variants) + 1)]  # fmt: skip
+        lines += _tier_table_head(tier, variants)
         table = [("Random play on the evaluation seeds (the paper's play)", "random_play", {}),
                  ("Object-centric play on the evaluation seeds", "object_play", {})]  # fmt: skip
         if vip_k is not None:
@@ -470,10 +475,8 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
              "observation.segment_state`); ViP trained on it with the vip row's recipe and prompted by the same held-out "
              "human videos, its ViP (Random) and ViP (Oracle, k) (windows whose segment did the task) beside it. The "
              "paper's three tasks, success % (sd over training seeds).", ""]  # fmt: skip
-    header = "| method | " + " | ".join(f"env {v}" for v in variants) + " | avg |"
     for tier in size["tiers"]:
-        lines += [f"Human prompts {'in the wild' if tier == 'wild' else 'in the workspace'}:", "", header,
-                  "|---|" + "---|" * (len(variants) + 1)]  # fmt: skip
+        lines += _tier_table_head(tier, variants)
         table = [("Random play on the evaluation seeds", "random_play", {})]
         for library, ours, random, oracle in libraries:
             table += [(f"ViP (Ours), {library}", ours, {"tier": tier}), (f"ViP (Random), {library}", random, {}),
