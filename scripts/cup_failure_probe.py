@@ -29,6 +29,13 @@ from lerobot_vip.envs.tabletop import tabletop_env
 
 TASK = "push_cup_forward"
 RECORDS: list[dict] = []
+# per-episode fields that have no group mean (booleans, step lists, steps that may be None)
+NOT_AVERAGED = ("success", "success_by_step", "step_dy_over_3cm", "step_abs_dx_over_5cm")
+
+
+def _first_step(crossed: np.ndarray) -> int | None:
+    """The first step index where ``crossed`` (T + 1,) is true, None if never."""
+    return int(crossed.argmax()) if crossed.any() else None
 
 
 def _record_steps() -> None:
@@ -38,8 +45,10 @@ def _record_steps() -> None:
     def step(self, action):
         if self._step_count == 0:
             self._probe_ee = [self.ee_pos()]
+            self._probe_ok = []
         out = original(self, action)
         self._probe_ee.append(self.ee_pos())
+        self._probe_ok.append(bool(out[4]["task_success"][TASK]))  # the test on the episode so far
         if out[3] or out[2]:  # truncated or terminated: the episode is over
             states = np.asarray(self._states)  # (T + 1, 9)
             ee = np.asarray(self._probe_ee)  # (T + 1, 3)
@@ -57,6 +66,12 @@ def _record_steps() -> None:
                     "ee_start": ee[0].tolist(),
                     "ee_path": ee[::5].round(4).tolist(),
                     "dx_at_max_dy": float(d[d[:, 1].argmax(), 0]),
+                    # when the test's two thresholds were first crossed (None: never): late sideways pushes
+                    # after a window's 40-step clock, or one diagonal push?
+                    "step_dy_over_3cm": _first_step(d[:, 1] > 0.03),
+                    "step_abs_dx_over_5cm": _first_step(np.abs(d[:, 0]) >= 0.05),
+                    # the test after each step (T,): would the episode have passed had it ended there?
+                    "success_by_step": self._probe_ok,
                     "success": bool(out[4]["task_success"][TASK]),
                 }
             )
@@ -110,7 +125,7 @@ def main() -> None:
         if not rows:
             print(f"  {name:<38} 0")
             continue
-        mean = {key: np.mean([r[key] for r in rows], axis=0) for key in rows[0] if key != "success"}
+        mean = {key: np.mean([r[key] for r in rows], axis=0) for key in rows[0] if key not in NOT_AVERAGED}
         offset = np.array([r["mug_start_xy"] for r in rows]) - np.mean(
             [r["mug_start_xy"] for r in records], 0
         )
@@ -121,6 +136,15 @@ def main() -> None:
             f"(mean, |.|) ({100 * offset[:, 0].mean():+4.1f}, {100 * offset[:, 1].mean():+4.1f}) "
             f"{100 * np.linalg.norm(offset, axis=1).mean():3.1f} cm"
         )
+        for key in ("step_dy_over_3cm", "step_abs_dx_over_5cm"):
+            steps = [r[key] for r in rows if r[key] is not None]
+            if steps:
+                print(f"      {key}: {len(steps)} crossed, steps {sorted(steps)}")
+    by_step = np.array([r["success_by_step"] for r in records])  # (episodes, T)
+    print(
+        "  success had the episode ended at step "
+        + ", ".join(f"{t}: {100 * by_step[:, t - 1].mean():.0f}%" for t in (20, 30, 40, 50, by_step.shape[1]))
+    )
     if args.json:
         summary = {name: len(rows) for name, rows in groups.items()}
         payload = {
