@@ -358,3 +358,23 @@ def test_success_curves_merge_a_checkpoints_files_and_find_where_they_pass_50(tm
     assert first_pass([(0.0, 10.0), (1.0, 40.0)]) is None and first_pass([(0.25, 60.0)]) == 0.25
     with pytest.raises(FileNotFoundError, match="no such eval.policy_ceiling"):
         summarise({"x": [tmp_path / "missing.json"]})
+
+
+def test_success_curve_against_k_reads_only_oracle_cells_at_their_k(tmp_path):
+    """scripts/success_curve.py --axis k: one checkpoint evaluated at several --k gives ViP (Oracle, k) against k
+    (sweep and random cells left out), with the smallest k whose success passes 50%."""
+    from scripts.success_curve import summarise
+
+    paths = []
+    for k, oracle in ((5, 0.2), (30, 0.4), (60, 0.8)):
+        cells = [
+            {"variant": 4, "task": "push_cup_forward", "condition": "oracle_k", "k": k, "success": oracle},
+            {"variant": 4, "task": "push_cup_forward", "condition": "sweep_p0.5", "k": k, "success": 0.1},
+            {"variant": 4, "task": "push_cup_forward", "condition": "random", "k": k, "success": 0.0},
+        ]
+        paths.append(tmp_path / f"k{k}.json")
+        paths[-1].write_text(json.dumps({"runs": [{"checkpoint": "ckpt", "cells": cells}]}))
+    (row,) = summarise({"windows": paths}, axis="k")
+    assert row["k"] == [5.0, 30.0, 60.0] and "precision" not in row
+    assert row["success_mean"] == pytest.approx([20.0, 40.0, 80.0])
+    assert row["passes_50_at"] == pytest.approx(30 + 10 / 40 * 30)
