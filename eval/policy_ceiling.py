@@ -192,6 +192,7 @@ def evaluate_checkpoint(
     value_aggregate: str | None = None,
     value_guidance: float | None = None,
     action_repeat: int | None = None,
+    hold_after_plan: bool | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
@@ -209,6 +210,7 @@ def evaluate_checkpoint(
             ("value_aggregate", value_aggregate),
             ("value_guidance", value_guidance),
             ("action_repeat", action_repeat),
+            ("hold_after_plan", hold_after_plan),
         )
         if v is not None
     }
@@ -269,6 +271,7 @@ def evaluate_checkpoint(
                     "value_guidance": config.value_guidance if config.design == "key_value" else None,
                     "time_input": config.time_input,
                     "action_repeat": config.action_repeat,
+                    "hold_after_plan": config.hold_after_plan,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
                     "eval_seeds": f"{seed}..{seed + episodes - 1}",
@@ -364,6 +367,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="override: hold each action for this many steps (ViPConfig.action_repeat; inference only)",
     )
+    p.add_argument(
+        "--hold-after-plan",
+        action="store_true",
+        default=None,
+        help="override: zero motion once the clock passes the training horizon (ViPConfig.hold_after_plan; "
+        "inference only)",
+    )
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -393,7 +403,8 @@ def main(argv: list[str] | None = None) -> None:
         runs.append(
             evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
-                                value_guidance=args.value_guidance, action_repeat=args.action_repeat)
+                                value_guidance=args.value_guidance, action_repeat=args.action_repeat,
+                                hold_after_plan=args.hold_after_plan)
         )  # fmt: skip
         sep = runs[-1]["separability"]
         print(

@@ -53,6 +53,14 @@ class ViPConfig(PreTrainedConfig):
             each 20-step segment (``envs/tabletop/behaviours.py``), so 20 queries the policy where play's
             segments start (steps 0, 20, 40) and holds its answer, as play did, instead of re-deciding the
             direction at every step.
+        hold_after_plan: inference only (needs ``time_input``): from step ``episode_horizon`` on (the longest
+            training episode, frames) the action dimensions ``hold_dims`` are commanded 0, the rest (TableTop's
+            gripper) as the policy predicts them. A policy trained on 40-frame segment windows
+            (``dataset_builders/build_segment_windows.py``) has a 40-step plan and a 60-step evaluation
+            episode; past its clock it keeps moving and pushes the mug on sideways (docs/policy_ceiling.md,
+            "After the plan"). No effect where the training episodes are as long as the evaluation's.
+        hold_dims: the action dimensions that are velocities, held at 0 by ``hold_after_plan`` (TableTop: the
+            end effector's dx, dy, dz; the zero is read through the action's normalisation).
         use_images: use the dataset's camera features through an image encoder trained end to end
             (paper, TableTop). False gives the state-only policy.
         use_env_state: also feed ``observation.environment_state`` when the dataset has it (a privileged
@@ -159,6 +167,8 @@ class ViPConfig(PreTrainedConfig):
     chunk_size: int = 1
     n_action_steps: int = 1
     action_repeat: int = 1
+    hold_after_plan: bool = False
+    hold_dims: tuple[int, ...] = (0, 1, 2)
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -232,6 +242,12 @@ class ViPConfig(PreTrainedConfig):
         if self.action_repeat < 1:
             raise ValueError(
                 f"ViPConfig.action_repeat must be >= 1 (1 = a new action every step), got {self.action_repeat}."
+            )
+        if self.hold_after_plan and (not self.time_input or len(self.hold_dims) == 0):
+            raise ValueError(
+                "ViPConfig.hold_after_plan holds the action dimensions hold_dims at 0 once the clock passes the "
+                f"training horizon: it needs time_input=True and at least one dimension (got time_input="
+                f"{self.time_input}, hold_dims={list(self.hold_dims)})."
             )
         if self.n_obs_steps != 1:
             raise ValueError(

@@ -56,6 +56,13 @@ class ViPPolicy(PreTrainedPolicy):
 
             plan_stats = plan_statistics(dataset_meta, config.value_points, config.value_key)
         self.model = ViPModel(config, plan_stats)
+        # hold_after_plan's zero motion (A,) in normalised action space: from the training statistics here, from
+        # a loaded checkpoint's saved postprocessor on first use (lerobot_vip/hold_after_plan.py)
+        self._rest_action: Tensor | None = None
+        self._loaded_from: str | None = None  # set by from_pretrained
+        dataset_stats = kwargs.get("dataset_stats")
+        if config.hold_after_plan and dataset_stats and ACTION in dataset_stats:
+            self._rest_action = self._zero_motion(dataset_stats[ACTION])
         # theta_ema (ViPConfig.ema_decay): a frozen copy that follows the trained weights; inference runs it
         self.ema_model = copy.deepcopy(self.model).requires_grad_(False) if config.ema_decay > 0 else None
         if self.ema_model is not None:
@@ -103,6 +110,14 @@ class ViPPolicy(PreTrainedPolicy):
             self._encoder_for_bundle[path] = bundle_encoder(
                 path, save_directory, self._encoder_for_bundle.get(path)
             )
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *args, **kwargs):
+        """LeRobot's loading; remembers where from, for what the checkpoint saved beside its weights (the
+        postprocessor's action statistics that ``hold_after_plan`` reads) when config.pretrained_path is unset."""
+        policy = super().from_pretrained(pretrained_name_or_path, *args, **kwargs)
+        policy._loaded_from = str(pretrained_name_or_path)
+        return policy
 
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
@@ -173,7 +188,37 @@ class ViPPolicy(PreTrainedPolicy):
             chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]  # (B, n, A)
             repeat = self.config.action_repeat
             self._action_queue.extend(action for action in chunk.transpose(0, 1) for _ in range(repeat))
-        return self._action_queue.popleft()
+        action = self._action_queue.popleft()  # (B, A)
+        if self.config.hold_after_plan and self._steps_since_reset > self.config.episode_horizon:
+            action = self._held_still(action)  # step t = _steps_since_reset - 1 >= the plan's horizon
+        return action
+
+    def _zero_motion(self, action_stats: dict) -> Tensor:
+        from lerobot_vip.hold_after_plan import normalised_zero_action
+
+        return normalised_zero_action(action_stats, self.config.normalization_mapping["ACTION"])
+
+    def _held_still(self, action: Tensor) -> Tensor:
+        """``action`` (B, A) with the dimensions ``hold_dims`` at zero motion (ViPConfig.hold_after_plan)."""
+        if self._rest_action is None:
+            source = self.config.pretrained_path or self._loaded_from
+            if not source:
+                raise ValueError(
+                    "ViPConfig.hold_after_plan needs the action statistics: make the policy from a dataset "
+                    "(lerobot-train does) or load it from a checkpoint (--policy.path=...)."
+                )
+            from lerobot_vip.hold_after_plan import saved_action_statistics
+
+            stats = saved_action_statistics(source, getattr(self.config, "pretrained_revision", None))
+            self._rest_action = self._zero_motion(stats)
+        dims = list(self.config.hold_dims)
+        if max(dims) >= action.shape[-1] or min(dims) < 0:
+            raise ValueError(
+                f"ViPConfig.hold_dims={dims} names dimensions outside the {action.shape[-1]}-d action."
+            )
+        held = action.clone()
+        held[..., dims] = self._rest_action.to(action)[dims]
+        return held
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         """Negative log-likelihood of the dataset's action chunk under pi(. | s, e); padded steps are masked."""

@@ -164,11 +164,13 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
         value_guidance=2.0,
     )  # fmt: skip
     assert guided["cells"][0]["value_aggregate"] == "mean" and guided["cells"][0]["value_guidance"] == 2.0
-    assert cell["action_repeat"] == 1
+    assert cell["action_repeat"] == 1 and cell["hold_after_plan"] is False
+    # hold_after_plan on a checkpoint trained without it: the zero motion read from its saved postprocessor
     held = evaluate_checkpoint(
-        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, action_repeat=5
-    )
-    assert held["cells"][0]["action_repeat"] == 5
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, action_repeat=5,
+        hold_after_plan=True,
+    )  # fmt: skip
+    assert held["cells"][0]["action_repeat"] == 5 and held["cells"][0]["hold_after_plan"] is True
     with pytest.raises(ValueError, match="--action-repeat must be >= 1"):
         evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
                             action_repeat=0)  # fmt: skip
@@ -327,6 +329,7 @@ def test_the_sweep_is_default_chosen_or_switched_off_by_name():
     ]
     assert requested_conditions(parse([*base, "--no-sweep"])) == ["oracle_k", "random"]
     assert parse(base).action_repeat is None and parse([*base, "--action-repeat", "5"]).action_repeat == 5
+    assert parse(base).hold_after_plan is None and parse([*base, "--hold-after-plan"]).hold_after_plan is True
     for bad in (["--sweep"], ["--sweep", "0.5", "--no-sweep"]):
         with pytest.raises(SystemExit):
             parse([*base, *bad])

@@ -299,6 +299,64 @@ def test_action_repeat_holds_each_action_and_queries_the_policy_at_the_held_step
     assert not torch.allclose(actions[0], actions[3])  # a new query at step 3, not one action for ever
 
 
+def test_hold_after_plan_commands_zero_motion_past_the_training_horizon(tmp_path):
+    """hold_after_plan with a 3-step training horizon: steps 0-2 are the policy's own answers; from step 3 on the
+    held dimensions unnormalise (LeRobot's own unnormaliser, MIN_MAX with asymmetric ranges) to zero motion and
+    the others stay the policy's. A loaded checkpoint reads the same zero from its saved postprocessor."""
+    from lerobot.configs.types import NormalizationMode
+    from lerobot.processor import (
+        PolicyProcessorPipeline,
+        UnnormalizerProcessorStep,
+        policy_action_to_transition,
+        transition_to_policy_action,
+    )
+
+    stats = {"action": {"min": torch.tensor([-1.0, -0.2, -2.0]), "max": torch.tensor([3.0, 0.6, 2.0])}}
+    unnormalise = UnnormalizerProcessorStep(
+        features={"action": PolicyFeature(type=FeatureType.ACTION, shape=(A,))},
+        norm_map={FeatureType.ACTION: NormalizationMode.MIN_MAX},
+        stats=stats,
+    )
+    config = make_config(
+        use_images=False, time_input=True, fps=10, episode_horizon=3, hold_after_plan=True, hold_dims=(0, 1)
+    )
+    policy = ViPPolicy(config, dataset_stats=stats)
+    obs = {k: v for k, v in make_batch(b=2, use_images=False).items() if k != "action"}
+
+    def check(policy):
+        policy.reset()
+        actions = [policy.select_action(obs) for _ in range(5)]
+        for t, action in enumerate(actions):
+            own = policy.predict_action_chunk({**obs, "timestamp": torch.full((2,), t / 10)})[:, 0]
+            if t < 3:
+                torch.testing.assert_close(action, own)
+                continue
+            motion = unnormalise._normalize_action(action, inverse=True)
+            torch.testing.assert_close(motion[:, :2], torch.zeros(2, 2), atol=1e-6, rtol=0)
+            torch.testing.assert_close(action[:, 2], own[:, 2])
+        assert not torch.allclose(
+            unnormalise._normalize_action(actions[0], inverse=True)[:, :2], torch.zeros(2, 2)
+        )
+
+    check(policy)
+    policy.save_pretrained(tmp_path)
+    PolicyProcessorPipeline(
+        steps=[unnormalise],
+        name="policy_postprocessor",
+        to_transition=policy_action_to_transition,
+        to_output=transition_to_policy_action,
+    ).save_pretrained(tmp_path)
+    check(ViPPolicy.from_pretrained(tmp_path))
+    with pytest.raises(ValueError, match="hold_after_plan .* needs time_input=True"):
+        make_config(use_images=False, hold_after_plan=True)
+    no_statistics = ViPPolicy(make_config(use_images=False, time_input=True, fps=10, episode_horizon=1,
+                                          hold_after_plan=True))  # fmt: skip
+    no_statistics.reset()
+    no_statistics.select_action(obs)
+    with pytest.raises(ValueError, match="hold_after_plan needs the action statistics"):
+        no_statistics.select_action(obs)
+
+
 def test_time_input_needs_the_dataset_clock():
     with pytest.raises(ValueError, match="time_input=True needs the dataset's fps"):
         ViPPolicy(make_config(use_images=False, time_input=True))
