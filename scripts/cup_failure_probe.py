@@ -38,14 +38,17 @@ def _first_step(crossed: np.ndarray) -> int | None:
     return int(crossed.argmax()) if crossed.any() else None
 
 
-def _record_steps() -> None:
-    """Wrap TableTopEnv.step so every finished episode leaves its mug and hand numbers in RECORDS."""
+def _record_steps(hold_after: int | None = None) -> None:
+    """Wrap TableTopEnv.step so every finished episode leaves its mug and hand numbers in RECORDS; with
+    ``hold_after`` the hand is held still from that step on (xyz motion 0, the gripper as commanded)."""
     original = tabletop_env.TableTopEnv.step
 
     def step(self, action):
         if self._step_count == 0:
             self._probe_ee = [self.ee_pos()]
             self._probe_ok = []
+        if hold_after is not None and self._step_count >= hold_after:
+            action = np.concatenate([np.zeros(3), np.asarray(action, dtype=np.float64)[3:]])
         out = original(self, action)
         self._probe_ee.append(self.ee_pos())
         self._probe_ok.append(bool(out[4]["task_success"][TASK]))  # the test on the episode so far
@@ -88,10 +91,14 @@ def main() -> None:
     parser.add_argument("--variant", type=int, default=1)
     parser.add_argument("--k", type=int, default=None)
     parser.add_argument("--condition", default="oracle_k")
+    parser.add_argument(
+        "--hold-after", type=int, default=None,
+        help="probe only: hold the hand still from this step on (a window-trained policy's plan ends at 40)",
+    )  # fmt: skip
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
-    _record_steps()
+    _record_steps(args.hold_after)
     saved = SavedPolicy(args.checkpoint)
     retrieval = saved.retrieval
     if retrieval is None:
