@@ -81,6 +81,10 @@ def main(argv=None) -> None:
         "--value-guidance", type=float, default=None,
         help="override the checkpoint's value_guidance g (key/value design: mu + g (value - mu))",
     )  # fmt: skip
+    parser.add_argument(
+        "--hold-after-plan", action="store_true",
+        help="zero motion once the clock passes the training horizon (ViPConfig.hold_after_plan; inference only)",
+    )  # fmt: skip
     parser.add_argument("--base-rate", action="store_true", help="also the library's play on the same seeds")
     parser.add_argument(
         "--controls",
@@ -102,7 +106,7 @@ def main(argv=None) -> None:
 
         _record_endings()  # every finished episode leaves all six success tests in ENDINGS
 
-    policy = SavedPolicy(args.checkpoint)
+    policy = SavedPolicy(args.checkpoint, {"hold_after_plan": True} if args.hold_after_plan else None)
     retrieval = policy.retrieval
     if retrieval is None:
         raise SystemExit(
@@ -164,7 +168,8 @@ def main(argv=None) -> None:
                     + "  ".join(f"{t} {100 * np.mean([a[t] for a in at]):5.1f}" for t in args.tasks)
                 )
     result = {"checkpoint": str(args.checkpoint), "library": str(args.dataset), "variant": args.variant,
-              "value_guidance": settings.get("value_guidance"), "cells": cells, "summary": summary}  # fmt: skip
+              "value_guidance": settings.get("value_guidance"),
+              "hold_after_plan": policy.config.hold_after_plan, "cells": cells, "summary": summary}  # fmt: skip
     if args.base_rate:
         behaviour = load_episode_outcomes(args.dataset)["behaviour"]
         n = args.episodes * args.prompts_per_task
