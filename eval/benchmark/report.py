@@ -472,7 +472,8 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
     lines = ["", "## A library of segment windows (dataset_builders/build_segment_windows.py)", "",
              "The same play episodes cut into windows: each play segment s >= 1 with the segment before it (its reach) "
              "as an episode, keyed on segment s alone, its value the segment's own plan (`--policy.value_key="
-             "observation.segment_state`); ViP trained on it with the vip row's recipe and prompted by the same held-out "
+             "observation.segment_state`), held still after the window's 40 steps (`--policy.hold_after_plan=true`); ViP "
+             "trained on it with the vip row's recipe and prompted by the same held-out "
              "human videos, its ViP (Random) and ViP (Oracle, k) (windows whose segment did the task) beside it. The "
              "paper's three tasks, success % (sd over training seeds).", ""]  # fmt: skip
     for tier in size["tiers"]:

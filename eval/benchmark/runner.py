@@ -501,7 +501,8 @@ class Benchmark:
         prompts: dict[str, Path],
     ) -> None:
         """The same play episodes as a library of segment windows (``stages.segment_windows``), ViP trained on it
-        with the vip row's recipe and each window's segment as its value (``--policy.value_key``): its prompted
+        with the vip row's recipe, each window's segment as its value (``--policy.value_key``) and zero motion after
+        the window's 40 steps (``--policy.hold_after_plan``, docs/policy_ceiling.md "After the plan"): its prompted
         cells (``vip_segment_windows``), its ViP (Random) and ViP (Oracle, k) controls (``vip_segment_windows_random``
         / ``_oracle``: windows whose segment did the task) and its separability, the paper's tasks."""
         from dataset_builders.build_segment_windows import SEGMENT_STATE
@@ -516,7 +517,9 @@ class Benchmark:
         self.store.note_data(f"{logs.name}/play_windows", windows)
         checkpoint = self.train(folder, logs, row, windows, seed, ["--policy.type=vip",
                                 f"--policy.encoder_path={encoders / 'vip'}", *self.size.vip_args,
-                                f"--policy.value_key={SEGMENT_STATE}"])  # fmt: skip
+                                f"--policy.value_key={SEGMENT_STATE}",
+                                # a window's plan is 40 steps, the evaluation's episode 60: still after it
+                                "--policy.hold_after_plan=true"])  # fmt: skip
         policy = SavedPolicy(checkpoint)
         outcomes = library_outcomes(windows, policy.retrieval.library.episode_index)
         self.separability_cell(row, policy, outcomes, variant, seed)
