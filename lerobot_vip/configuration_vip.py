@@ -58,7 +58,7 @@ class ViPConfig(PreTrainedConfig):
             gripper) as the policy predicts them. A policy trained on 40-frame segment windows
             (``dataset_builders/build_segment_windows.py``) has a 40-step plan and a 60-step evaluation
             episode; past its clock it keeps moving and pushes the mug on sideways (docs/policy_ceiling.md,
-            "After the plan"). No effect where the training episodes are as long as the evaluation's.
+            "k, and the end of the plan"). No effect where the training episodes are as long as the evaluation's.
         hold_dims: the action dimensions that are velocities, held at 0 by ``hold_after_plan`` (TableTop: the
             end effector's dx, dy, dz; the zero is read through the action's normalisation).
         use_images: use the dataset's camera features through an image encoder trained end to end

@@ -502,7 +502,7 @@ class Benchmark:
     ) -> None:
         """The same play episodes as a library of segment windows (``stages.segment_windows``), ViP trained on it
         with the vip row's recipe, each window's segment as its value (``--policy.value_key``) and zero motion after
-        the window's 40 steps (``--policy.hold_after_plan``, docs/policy_ceiling.md "After the plan"): its prompted
+        the window's 40 steps (``--policy.hold_after_plan``, docs/policy_ceiling.md "k, and the end of the plan"): its prompted
         cells (``vip_segment_windows``), its ViP (Random) and ViP (Oracle, k) controls (``vip_segment_windows_random``
         / ``_oracle``: windows whose segment did the task) and its separability, the paper's tasks."""
         from dataset_builders.build_segment_windows import SEGMENT_STATE
