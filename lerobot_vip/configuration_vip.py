@@ -410,6 +410,13 @@ class ViPConfig(PreTrainedConfig):
                 "ViPConfig.use_images=False (state-only policy) needs 'observation.state' (or "
                 "'observation.environment_state' with use_env_state=True) in the dataset."
             )
+        action = (self.output_features or {}).get(ACTION)
+        action_dim = int(action.shape[-1]) if action is not None else None
+        if self.hold_after_plan and action_dim and not all(0 <= d < action_dim for d in self.hold_dims):
+            raise ValueError(
+                f"ViPConfig.hold_dims={list(self.hold_dims)} names dimensions outside the {action_dim}-d action; "
+                f"give indices in [0, {action_dim}) (TableTop: 0, 1, 2 = dx, dy, dz)."
+            )
         missing = [key for key in self.value_keys if key not in features]
         if self.design == "key_value" and missing:
             raise ValueError(

@@ -211,11 +211,7 @@ class ViPPolicy(PreTrainedPolicy):
 
             stats = saved_action_statistics(source, getattr(self.config, "pretrained_revision", None))
             self._rest_action = self._zero_motion(stats)
-        dims = list(self.config.hold_dims)
-        if max(dims) >= action.shape[-1] or min(dims) < 0:
-            raise ValueError(
-                f"ViPConfig.hold_dims={dims} names dimensions outside the {action.shape[-1]}-d action."
-            )
+        dims = list(self.config.hold_dims)  # checked against the action's size by ViPConfig.validate_features
         held = action.clone()
         held[..., dims] = self._rest_action.to(action)[dims]
         return held
