@@ -151,7 +151,8 @@ class ViPConfig(PreTrainedConfig):
             label, but it reads the simulator's object poses, which a real robot would need an object tracker for).
         scene_change_dims: which dimensions of ``observation.environment_state`` the scene change compares (empty:
             all); TableTop: (0, 1, 2, 7, 8), the mug's position, the drawer and the faucet, not the mug's quaternion.
-        plan_lookahead: frames Delta (key/value design, value_key = observation.state): for each, the policy is
+        plan_lookahead: frames Delta (key/value design, value_key in the state's units: observation.state, or a
+            segment library's observation.segment_state): for each, the policy is
             also handed where the conditioned plan puts the hand Delta frames from now, relative to where it is:
             (v(t + Delta) - s_t) / sigma_s, v the aggregated value un-standardised to the state's units and
             interpolated in time, s_t the state, sigma_s its dataset std. Following the plan becomes an input
@@ -329,13 +330,14 @@ class ViPConfig(PreTrainedConfig):
                 )
             if (
                 self.design != "key_value"
-                or self.value_key != OBS_STATE
+                or "+" in self.value_key
                 or not self.time_input
                 or self.value_representation != "trajectory"
             ):
                 raise ValueError(
                     "ViPConfig.plan_lookahead reads the plan at t + Delta in the state's units: it needs "
-                    f"design='key_value', value_key='{OBS_STATE}', time_input=True and "
+                    f"design='key_value', one state-shaped value_key ('{OBS_STATE}', or a segment library's "
+                    "'observation.segment_state'), time_input=True and "
                     f"value_representation='trajectory' (got design={self.design!r}, value_key={self.value_key!r}, "
                     f"time_input={self.time_input}, value_representation={self.value_representation!r})."
                 )
@@ -424,6 +426,14 @@ class ViPConfig(PreTrainedConfig):
                 f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
         value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
+        if self.plan_lookahead and not missing and OBS_STATE in features:
+            state_size = int(features[OBS_STATE].shape[-1])
+            if value_size != state_size:
+                raise ValueError(
+                    f"ViPConfig.plan_lookahead compares the plan with the hand, but '{self.value_key}' has "
+                    f"{value_size} dimensions and '{OBS_STATE}' {state_size}: give a value_key in the state's units "
+                    f"('{OBS_STATE}' or 'observation.segment_state')."
+                )
         if self.design == "key_value" and "occupancy" in self.value_representation and not missing:
             if len(self.occupancy_grid) > value_size:
                 raise ValueError(

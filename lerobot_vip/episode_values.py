@@ -44,6 +44,7 @@ import numpy as np
 import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
+OBS_STATE = "observation.state"  # lerobot.utils.constants.OBS_STATE
 VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
@@ -233,16 +234,18 @@ def standardise(values: torch.Tensor, eps: float = 1e-6) -> tuple[torch.Tensor, 
     return (values - mean) / std, mean, std
 
 
-def plan_statistics(dataset_meta, points: int, key: str = "observation.state") -> dict[str, torch.Tensor]:
+def plan_statistics(dataset_meta, points: int, key: str = OBS_STATE) -> dict[str, torch.Tensor]:
     """What ``plan_lookahead`` needs to read a standardised value in the state's units, from the training dataset:
-    the library's value mean and std (V,) (as ``standardise`` computes them for the library's values) and the
-    dataset's ``key`` statistics mean and std (S,) (those LeRobot's normaliser applies to the state)."""
+    the library's value mean and std (V,) (as ``standardise`` computes them for the library's ``key`` values) and
+    the dataset's ``observation.state`` statistics mean and std (S,) (those LeRobot's normaliser applies to the
+    state the plan is compared with; ``key`` must be in the state's units, e.g. a segment library's
+    ``observation.segment_state``)."""
     _, values = episode_trajectories_from_dataset_root(dataset_meta.root, points, key)
     _, value_mean, value_std = standardise(values)
-    stats = (dataset_meta.stats or {}).get(key)
+    stats = (dataset_meta.stats or {}).get(OBS_STATE)
     if stats is None or "mean" not in stats or "std" not in stats:
         raise KeyError(
-            f"The dataset at '{dataset_meta.root}' has no mean/std statistics of '{key}' in meta/stats.json, "
+            f"The dataset at '{dataset_meta.root}' has no mean/std statistics of '{OBS_STATE}' in meta/stats.json, "
             "which plan_lookahead needs; recompute its statistics (LeRobot's compute_stats)."
         )
     as_tensor = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32).reshape(-1)  # noqa: E731

@@ -90,8 +90,12 @@ def test_the_statistics_travel_with_the_checkpoint(tmp_path, tiny_dataset):
         ({"plan_lookahead": (0,)}, "each >= 1"),
         ({"plan_lookahead": (5,), "design": "paper"}, "design='key_value'"),
         (
+            {"plan_lookahead": (5,), "value_key": "observation.state+observation.environment_state"},
+            "one state-shaped value_key",
+        ),
+        (  # 9 numbers a frame against the state's 4: not in the state's units
             {"plan_lookahead": (5,), "value_key": "observation.environment_state"},
-            "value_key='observation.state'",
+            "in the state's units",
         ),
         ({"plan_lookahead": (5,), "time_input": False}, "time_input=True"),
     ],

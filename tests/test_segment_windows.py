@@ -119,3 +119,46 @@ def test_another_encoder_or_a_foreign_folder_is_refused(play, tmp_path):
     with pytest.raises(SystemExit, match="not a LeRobotDataset root"):
         main(["--play", str(tmp_path), "--out", str(tmp_path / "w2")])
     assert not (tmp_path / "w").exists() and not (tmp_path / "w2").exists()
+
+
+def test_plan_lookahead_reads_the_segments_plan_against_the_hand(windows):
+    """plan_lookahead on a window library (value_key = observation.segment_state): during the reach the point
+    Delta frames ahead is the segment's start, and the hand is un-normalised with observation.state's own
+    statistics, not the segment state's."""
+    import torch
+    from conftest import vip_config_for_dataset
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+    from lerobot_vip.modeling_vip import ViPPolicy
+    from lerobot_vip.processor_vip import make_vip_pre_post_processors
+
+    ds = LeRobotDataset("local/vip_tabletop_windows", root=windows)
+    config = vip_config_for_dataset(ds, value_key=SEGMENT_STATE, value_points=2 * L, plan_lookahead=(2,))
+    policy = ViPPolicy(config, dataset_meta=ds.meta)
+    state_stats = {
+        k: torch.as_tensor(ds.meta.stats["observation.state"][k], dtype=torch.float32)
+        for k in ("mean", "std")
+    }
+    torch.testing.assert_close(policy.model.plan_lookahead.state_mean, state_stats["mean"])
+    assert not torch.allclose(
+        torch.as_tensor(ds.meta.stats[SEGMENT_STATE]["mean"], dtype=torch.float32), state_stats["mean"]
+    )
+    pre, _ = make_vip_pre_post_processors(config, ds.meta.stats, dataset_meta=ds.meta)
+    start = int(ds.meta.episodes["dataset_from_index"][1])
+    samples = [
+        ds[start + t] for t in range(2 * L)
+    ]  # window 1 (play episode 0, segment 2), frames 0 .. 2L - 1
+    batch = pre(torch.utils.data.default_collate(samples))
+    frames = torch.arange(2 * L, dtype=torch.float32)[:, None]
+    with torch.no_grad():
+        out = policy.model.plan_lookahead(batch[OBS_EPISODE_VALUE], batch["observation.state"], frames)
+    plan = torch.stack(
+        [s[SEGMENT_STATE] for s in samples]
+    )  # (2L, S): the segment's start held over the reach
+    hand = torch.stack([s["observation.state"] for s in samples])
+    ahead = plan[torch.clamp(torch.arange(2 * L) + 2, max=2 * L - 1)]
+    torch.testing.assert_close(out, (ahead - hand) / state_stats["std"], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(
+        ahead[: L - 2], plan[L].expand(L - 2, -1)
+    )  # the reach aims at the segment's start
