@@ -45,7 +45,7 @@ import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
 OBS_STATE = "observation.state"  # lerobot.utils.constants.OBS_STATE
-VALUE_AGGREGATES = ("medoid", "mean", "mode", "code_mean")
+VALUE_AGGREGATES = ("medoid", "mean", "mode", "median", "code_mean")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
 VALUE_REPRESENTATIONS = ("trajectory", "occupancy", "trajectory+occupancy")
@@ -289,6 +289,10 @@ def aggregate_values(
         value = values.index_select(0, rows).mean(0)
     elif how == "mode":
         value = values.index_select(0, mode_rows(values, rows)).mean(0)
+    elif how == "median":
+        # per number (each plan point's each coordinate), the median of the k: a few plans far from the rest
+        # (a faucet turned from its other side) do not drag the plan off the object, as they drag the mean
+        value = values.index_select(0, rows).median(0).values
     elif how == "code_mean":
         if guidance != 1.0:
             raise ValueError(

@@ -84,6 +84,26 @@ def test_the_mode_is_the_plan_of_the_larger_group_not_the_blur_between_two():
     assert mode_rows(values, torch.tensor([6])).tolist() == [6]  # one retrieved: itself
 
 
+def test_the_median_is_not_dragged_off_by_a_few_far_plans():
+    # 7 plans starting at the lever (x ~ -0.22) and 2 far to its right; the median start stays at the lever
+    starts = torch.tensor([-0.25, -0.24, -0.23, -0.22, -0.22, -0.21, -0.20, 0.05, 0.10])
+    values = torch.stack([starts, starts + 0.1], dim=1)  # (9, 2): a start and an end per plan
+    keys = torch.nn.functional.normalize(
+        torch.randn(10, 4, generator=torch.Generator().manual_seed(0)), dim=1
+    )
+    values = torch.cat([values, torch.tensor([[5.0, 5.0]])])  # row 9: not retrieved
+    rows = torch.arange(9)
+    median = aggregate_values(values, keys, rows, "median")
+    torch.testing.assert_close(median, torch.tensor([-0.22, -0.12]))
+    mean = aggregate_values(values, keys, rows, "mean")
+    assert mean[0] > -0.16  # the mean start is dragged 6 cm to the right
+    # per number: each dimension's own median, not one row's
+    mixed = torch.tensor([[0.0, 9.0], [1.0, 0.0], [2.0, 1.0]])
+    torch.testing.assert_close(
+        aggregate_values(mixed, keys[:3], torch.arange(3), "median"), torch.tensor([1.0, 1.0])
+    )
+
+
 def test_library_hands_over_mean_key_and_aggregated_value():
     embeddings = torch.tensor([[2.0, 0.0], [1.6, 1.2], [0.0, 3.0]])
     values, _, _ = standardise(torch.tensor([[0.0], [1.0], [5.0]]))
