@@ -131,7 +131,8 @@ class ViPConfig(PreTrainedConfig):
         value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
             of the k values nearest their value-space medoid) or "median" (per number, the median of the k
-            values: robust to the few plans far from the rest) or "code_mean" (each value encoded by g_psi, the
+            values: robust to the few plans far from the rest) or "trimmed_mean" (per number, the mean of the middle
+            half of the k values) or "code_mean" (each value encoded by g_psi, the
             k codes averaged) (key/value design).
         value_guidance: g, inference only (key/value design): the aggregated value moved away from the library's
             mean value mu, mu + g (value - mu), as classifier-free guidance does; at translation precision p the

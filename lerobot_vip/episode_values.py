@@ -45,7 +45,7 @@ import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
 OBS_STATE = "observation.state"  # lerobot.utils.constants.OBS_STATE
-VALUE_AGGREGATES = ("medoid", "mean", "mode", "median", "code_mean")
+VALUE_AGGREGATES = ("medoid", "mean", "mode", "median", "trimmed_mean", "code_mean")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
 VALUE_REPRESENTATIONS = ("trajectory", "occupancy", "trajectory+occupancy")
@@ -293,6 +293,8 @@ def aggregate_values(
         # per number (each plan point's each coordinate), the median of the k: a few plans far from the rest
         # (a faucet turned from its other side) do not drag the plan off the object, as they drag the mean
         value = values.index_select(0, rows).median(0).values
+    elif how == "trimmed_mean":
+        value = trimmed_mean(values.index_select(0, rows))
     elif how == "code_mean":
         if guidance != 1.0:
             raise ValueError(
@@ -303,6 +305,15 @@ def aggregate_values(
     else:
         raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")
     return value if guidance == 1.0 else guide_value(value, values.mean(0), guidance)  # mu: (V,)
+
+
+def trimmed_mean(chosen: torch.Tensor, cut: float = 0.25) -> torch.Tensor:
+    """Per number, the mean of the k values left after dropping the lowest and highest ``cut`` of them (0.25: the
+    interquartile mean, between the mean (cut 0) and the median (cut 0.5)). chosen: (k, V) -> (V,); k < 4 keeps all."""
+    k = chosen.shape[0]
+    drop = int(k * cut)
+    ordered = chosen.sort(dim=0).values  # (k, V), each number sorted on its own
+    return ordered[drop : k - drop].mean(0)
 
 
 def guide_value(value: torch.Tensor, library_mean: torch.Tensor, guidance: float) -> torch.Tensor:

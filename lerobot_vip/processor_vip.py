@@ -118,7 +118,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
             take their settings from the config they are given instead.
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
-        value_aggregate: "medoid", "mean", "mode", "median" or "code_mean" (``episode_values.VALUE_AGGREGATES``), key/value
+        value_aggregate: "medoid", "mean", "mode", "median", "trimmed_mean" or "code_mean" (``episode_values.VALUE_AGGREGATES``), key/value
             design only.
         value_guidance: g, the aggregated value moved away from the library's mean value mu, mu + g (value - mu)
             (``episode_values.guide_value``; 1 = the aggregate itself), key/value design only.

@@ -102,6 +102,10 @@ def test_the_median_is_not_dragged_off_by_a_few_far_plans():
     torch.testing.assert_close(
         aggregate_values(mixed, keys[:3], torch.arange(3), "median"), torch.tensor([1.0, 1.0])
     )
+    # the interquartile mean: of the 9 starts, the lowest 2 and the highest 2 dropped, the middle 5 averaged
+    trimmed = aggregate_values(values, keys, rows, "trimmed_mean")
+    torch.testing.assert_close(trimmed[0], starts.sort().values[2:7].mean())
+    assert mean[0] > trimmed[0] > median[0] - 0.01
 
 
 def test_library_hands_over_mean_key_and_aggregated_value():
