@@ -193,6 +193,7 @@ def evaluate_checkpoint(
     value_guidance: float | None = None,
     action_repeat: int | None = None,
     hold_after_plan: bool | None = None,
+    value_median_dims: tuple[int, ...] | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
@@ -211,6 +212,7 @@ def evaluate_checkpoint(
             ("value_guidance", value_guidance),
             ("action_repeat", action_repeat),
             ("hold_after_plan", hold_after_plan),
+            ("value_median_dims", None if value_median_dims is None else tuple(value_median_dims)),
         )
         if v is not None
     }
@@ -269,6 +271,9 @@ def evaluate_checkpoint(
                     "design": config.design,
                     "value_aggregate": config.value_aggregate if config.design == "key_value" else None,
                     "value_guidance": config.value_guidance if config.design == "key_value" else None,
+                    "value_median_dims": list(config.value_median_dims)
+                    if config.design == "key_value" and config.value_aggregate == "median"
+                    else None,
                     "time_input": config.time_input,
                     "action_repeat": config.action_repeat,
                     "hold_after_plan": config.hold_after_plan,
@@ -374,6 +379,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="override: zero motion once the clock passes the training horizon (ViPConfig.hold_after_plan; "
         "inference only)",
     )
+    p.add_argument(
+        "--value-median-dims",
+        type=int,
+        nargs="+",
+        default=None,
+        help="override: the state dimensions that take the median under --value-aggregate median, the rest the "
+        "mean (ViPConfig.value_median_dims; default 0 1 2; 0 1 2 3 = every number)",
+    )
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -404,7 +417,8 @@ def main(argv: list[str] | None = None) -> None:
             evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
                                 value_guidance=args.value_guidance, action_repeat=args.action_repeat,
-                                hold_after_plan=args.hold_after_plan)
+                                hold_after_plan=args.hold_after_plan,
+                                value_median_dims=args.value_median_dims)
         )  # fmt: skip
         sep = runs[-1]["separability"]
         print(

@@ -134,6 +134,10 @@ class ViPConfig(PreTrainedConfig):
             values: robust to the few plans far from the rest) or "trimmed_mean" (per number, the mean of the middle
             half of the k values) or "code_mean" (each value encoded by g_psi, the
             k codes averaged) (key/value design).
+        value_median_dims: for value_aggregate="median" on a trajectory value, the state dimensions whose plan
+            numbers take the median; every other number takes the mean. Default (0, 1, 2): TableTop's hand x, y, z,
+            the gripper (bimodal in play, -1 or 1) by its mean; list every dimension for the median of every number.
+            Inference only.
         value_guidance: g, inference only (key/value design): the aggregated value moved away from the library's
             mean value mu, mu + g (value - mu), as classifier-free guidance does; at translation precision p the
             retrieved mean is about p positives + (1 - p) library, so g > 1 lets a partly right retrieval act like a
@@ -222,6 +226,7 @@ class ViPConfig(PreTrainedConfig):
     value_dim: int = 64
     value_aggregate: str = "mean"
     value_guidance: float = 1.0
+    value_median_dims: tuple[int, ...] = (0, 1, 2)
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -428,6 +433,16 @@ class ViPConfig(PreTrainedConfig):
                 f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
         value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
+        if (
+            self.value_aggregate == "median"
+            and self.value_frame_dim
+            and not all(0 <= d < self.value_frame_dim for d in self.value_median_dims)
+        ):
+            raise ValueError(
+                f"ViPConfig.value_median_dims={list(self.value_median_dims)} names dimensions outside the "
+                f"{self.value_frame_dim} numbers per point of '{self.value_key}'; give indices in "
+                f"[0, {self.value_frame_dim}) (TableTop: 0, 1, 2 = the hand's x, y, z)."
+            )
         if self.plan_lookahead and not missing and OBS_STATE in features:
             state_size = int(features[OBS_STATE].shape[-1])
             if value_size != state_size:
@@ -457,6 +472,15 @@ class ViPConfig(PreTrainedConfig):
         if self.use_env_state and OBS_ENV_STATE in features:
             keys.append(OBS_ENV_STATE)
         return keys
+
+    @property
+    def value_frame_dim(self) -> int:
+        """S, the numbers per plan point of a trajectory value (the summed size of the ``value_key`` features);
+        0 for another value representation or before the features are known."""
+        features = self.input_features or {}
+        if self.value_representation != "trajectory" or any(k not in features for k in self.value_keys):
+            return 0
+        return sum(int(features[k].shape[-1]) for k in self.value_keys)
 
     @property
     def value_keys(self) -> tuple[str, ...]:

@@ -277,11 +277,16 @@ class EmbeddingLibrary:
         return torch.tensor([lookup[int(e)] for e in episodes.reshape(-1).tolist()], dtype=torch.long)
 
     def conditioning(
-        self, rows: torch.Tensor, value_aggregate: str = "medoid", value_guidance: float = 1.0
+        self,
+        rows: torch.Tensor,
+        value_aggregate: str = "medoid",
+        value_guidance: float = 1.0,
+        median_dims: tuple[int, ...] | None = None,
+        frame_dim: int = 0,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """What retrieval of ``rows`` (k,) hands the policy: the mean embedding (D,) (the paper's e^r) and, for a
         key/value library, the aggregated value (V,) (``episode_values.aggregate_values``, guided by
-        ``value_guidance``); else None."""
+        ``value_guidance``; ``median_dims`` / ``frame_dim`` for "median"); else None."""
         rows = torch.as_tensor(rows, dtype=torch.long).reshape(-1)
         embedding = self.embeddings.index_select(0, rows).mean(0)
         if self.values is None:
@@ -289,7 +294,7 @@ class EmbeddingLibrary:
         from lerobot_vip.episode_values import aggregate_values
 
         return embedding, aggregate_values(
-            self.values, self._search_keys(), rows, value_aggregate, value_guidance
+            self.values, self._search_keys(), rows, value_aggregate, value_guidance, median_dims, frame_dim
         )
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:

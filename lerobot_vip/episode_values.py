@@ -276,10 +276,21 @@ def mode_rows(values: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
 
 
 def aggregate_values(
-    values: torch.Tensor, keys: torch.Tensor, rows: torch.Tensor, how: str, guidance: float = 1.0
+    values: torch.Tensor,
+    keys: torch.Tensor,
+    rows: torch.Tensor,
+    how: str,
+    guidance: float = 1.0,
+    median_dims: tuple[int, ...] | None = None,
+    frame_dim: int = 0,
 ) -> torch.Tensor:
     """The value handed to the policy for the retrieved ``rows``: (N, V) values -> (V,), or (k * V,) for
     "code_mean" (the k values concatenated in row order, which the policy encodes and averages).
+
+    "median" with ``median_dims`` and ``frame_dim`` S > 0 (a trajectory value, P points x S numbers, row-major):
+    only the numbers of those state dimensions take the median, every other number the mean (TableTop: the
+    median of the hand's x, y, z, the mean of the gripper, whose play values are bimodal, -1 or 1); without them,
+    every number takes the median.
 
     ``guidance`` g != 1 pushes the aggregate away from the library's mean value mu (label-free):
     mu + g (aggregate - mu) (``guide_value``)."""
@@ -292,7 +303,11 @@ def aggregate_values(
     elif how == "median":
         # per number (each plan point's each coordinate), the median of the k: a few plans far from the rest
         # (a faucet turned from its other side) do not drag the plan off the object, as they drag the mean
-        value = values.index_select(0, rows).median(0).values
+        chosen = values.index_select(0, rows)  # (k, V)
+        value = chosen.median(0).values
+        if median_dims is not None and frame_dim > 0:
+            by_mean = ~median_number_mask(values.shape[1], tuple(median_dims), frame_dim)
+            value[by_mean] = chosen.mean(0)[by_mean]
     elif how == "trimmed_mean":
         value = trimmed_mean(values.index_select(0, rows))
     elif how == "code_mean":
@@ -305,6 +320,19 @@ def aggregate_values(
     else:
         raise ValueError(f"value_aggregate={how!r} is not supported; choose one of {VALUE_AGGREGATES}.")
     return value if guidance == 1.0 else guide_value(value, values.mean(0), guidance)  # mu: (V,)
+
+
+def median_number_mask(value_size: int, median_dims: tuple[int, ...], frame_dim: int) -> torch.Tensor:
+    """(V,) bool: the numbers of a P x S row-major trajectory value that belong to the state dimensions
+    ``median_dims`` (S = ``frame_dim``)."""
+    if value_size % frame_dim:
+        raise ValueError(f"A value of {value_size} numbers is not points x {frame_dim} state numbers.")
+    if not all(0 <= d < frame_dim for d in median_dims):
+        raise ValueError(
+            f"value_median_dims={list(median_dims)} names dimensions outside the {frame_dim} numbers per plan point; "
+            f"give indices in [0, {frame_dim})."
+        )
+    return torch.isin(torch.arange(value_size) % frame_dim, torch.tensor(median_dims, dtype=torch.long))
 
 
 def trimmed_mean(chosen: torch.Tensor, cut: float = 0.25) -> torch.Tensor:

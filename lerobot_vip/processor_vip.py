@@ -69,6 +69,8 @@ RETRIEVAL_SETTINGS = (
     "dvd_path",
     "value_aggregate",
     "value_guidance",
+    "value_median_dims",
+    "value_frame_dim",
 )
 
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
@@ -144,6 +146,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
     design: str = "paper"
     value_aggregate: str = "medoid"
     value_guidance: float = 1.0
+    # "median": the state dimensions that take it (None: every number, as steps saved before session 44) and
+    # S, the numbers per plan point (0: unknown)
+    value_median_dims: tuple[int, ...] | None = None
+    value_frame_dim: int = 0
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -236,6 +242,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             s["encoder_path"],
             s["value_aggregate"],
             s["value_guidance"],
+            None if s["value_median_dims"] is None else tuple(s["value_median_dims"]),
             s["dvd_path"],
         )
         if key not in self._cache:
@@ -284,7 +291,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
-        embedding, value = library.conditioning(rows, s["value_aggregate"], s["value_guidance"])
+        median_dims = None if s["value_median_dims"] is None else tuple(s["value_median_dims"])
+        embedding, value = library.conditioning(
+            rows, s["value_aggregate"], s["value_guidance"], median_dims, int(s["value_frame_dim"] or 0)
+        )
         if self.design == "key_value":
             if value is None:
                 raise ValueError(
@@ -360,6 +370,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "design": self.design,
             "value_aggregate": self.value_aggregate,
             "value_guidance": self.value_guidance,
+            "value_median_dims": None if self.value_median_dims is None else list(self.value_median_dims),
+            "value_frame_dim": self.value_frame_dim,
             "knn_smoothing": self.knn_smoothing,
             "value_smoothing": self.value_smoothing,
             "value_smoothing_space": self.value_smoothing_space,
@@ -669,6 +681,8 @@ def make_vip_pre_post_processors(
         design=config.design,
         value_aggregate=config.value_aggregate,
         value_guidance=config.value_guidance,
+        value_median_dims=tuple(config.value_median_dims),
+        value_frame_dim=config.value_frame_dim,
         knn_smoothing=config.knn_smoothing,
         value_smoothing=config.value_smoothing,
         value_smoothing_space=config.value_smoothing_space,

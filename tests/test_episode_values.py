@@ -108,6 +108,24 @@ def test_the_median_is_not_dragged_off_by_a_few_far_plans():
     assert mean[0] > trimmed[0] > median[0] - 0.01
 
 
+def test_the_median_of_the_hands_position_and_the_mean_of_the_gripper():
+    # 3 plans of P = 2 points x S = 2 numbers (x, gripper), row-major: (x0, g0, x1, g1)
+    values = torch.tensor([[0.0, -1.0, 10.0, -1.0], [1.0, 1.0, 20.0, 1.0], [5.0, 1.0, 90.0, 1.0]])
+    keys = torch.nn.functional.normalize(torch.randn(3, 4, generator=torch.Generator().manual_seed(0)), dim=1)
+    rows = torch.arange(3)
+    mixed = aggregate_values(values, keys, rows, "median", median_dims=(0,), frame_dim=2)
+    torch.testing.assert_close(mixed, torch.tensor([1.0, 1 / 3, 20.0, 1 / 3]))  # x: median; gripper: mean
+    every = aggregate_values(values, keys, rows, "median")  # no dims: every number's median, the gripper at 1
+    torch.testing.assert_close(every, torch.tensor([1.0, 1.0, 20.0, 1.0]))
+    torch.testing.assert_close(
+        aggregate_values(values, keys, rows, "median", median_dims=(0, 1), frame_dim=2), every
+    )
+    with pytest.raises(ValueError, match=r"outside the 2 numbers per plan point"):
+        aggregate_values(values, keys, rows, "median", median_dims=(2,), frame_dim=2)
+    with pytest.raises(ValueError, match="not points x 3 state numbers"):
+        aggregate_values(values, keys, rows, "median", median_dims=(0,), frame_dim=3)
+
+
 def test_library_hands_over_mean_key_and_aggregated_value():
     embeddings = torch.tensor([[2.0, 0.0], [1.6, 1.2], [0.0, 3.0]])
     values, _, _ = standardise(torch.tensor([[0.0], [1.0], [5.0]]))

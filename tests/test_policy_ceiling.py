@@ -164,6 +164,15 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
         value_guidance=2.0,
     )  # fmt: skip
     assert guided["cells"][0]["value_aggregate"] == "mean" and guided["cells"][0]["value_guidance"] == 2.0
+    assert cell["value_median_dims"] is None  # recorded for the median only
+    median = evaluate_checkpoint(
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, value_aggregate="median",
+        value_median_dims=(0, 1),
+    )  # fmt: skip
+    assert median["cells"][0]["value_aggregate"] == "median" and median["cells"][0]["value_median_dims"] == [
+        0,
+        1,
+    ]
     assert cell["action_repeat"] == 1 and cell["hold_after_plan"] is False
     # hold_after_plan on a checkpoint trained without it: the zero motion read from its saved postprocessor
     held = evaluate_checkpoint(

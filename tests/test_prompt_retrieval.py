@@ -378,6 +378,28 @@ def test_value_smoothing_trains_on_means_of_values_of_episodes_that_moved_alike(
         make_step(kv_library, encoder_dir, design="key_value", value_smoothing_space="outcome")
 
 
+def test_the_median_reaches_the_policy_for_the_named_state_dimensions_only(library, encoder_dir):
+    """value_aggregate='median' through the step: the numbers of value_median_dims take the median of the k, the
+    rest the mean; a step saved without these settings (before session 44) takes every number's median."""
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+
+    values = torch.tensor([[0.0, -1.0], [1.0, 1.0], [5.0, 1.0]])  # one point x (x, gripper) per episode
+    n = min(len(library), 3)
+    kv_library = EmbeddingLibrary(library.embeddings[:n], library.episode_index[:n], values=values[:n])
+    rows = torch.arange(n)
+    step = make_step(kv_library, encoder_dir, design="key_value", value_aggregate="median",
+                     value_median_dims=(0,), value_frame_dim=2)  # fmt: skip
+    got = step.conditioning_for_rows(rows)[OBS_EPISODE_VALUE]
+    torch.testing.assert_close(got, torch.stack([values[:n, 0].median(), values[:n, 1].mean()]))
+    saved = step.get_config()
+    assert saved["value_median_dims"] == [0] and saved["value_frame_dim"] == 2
+    del saved["value_median_dims"], saved["value_frame_dim"]
+    old = ViPPromptRetrievalStep(**{**saved, "use_policy_settings": False}, library=kv_library)
+    torch.testing.assert_close(
+        old.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], values[:n].median(0).values
+    )
+
+
 @pytest.mark.parametrize(("aggregate", "guidance"), [("mean", 1.0), ("medoid", 1.0), ("mean", 2.5)])
 def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
     library, encoder_dir, prompt_dir, pixel_encoder, aggregate, guidance
