@@ -29,6 +29,7 @@ from eval.policy_ceiling import library_outcomes
 from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from lerobot_vip.embedding_library import KnnK
+from lerobot_vip.episode_values import VALUE_AGGREGATES
 
 TASKS = SIZES["full"].tasks + SIZES["full"].held_out_tasks  # eval_seed's task index is the position here
 
@@ -82,6 +83,10 @@ def main(argv=None) -> None:
         help="override the checkpoint's value_guidance g (key/value design: mu + g (value - mu))",
     )  # fmt: skip
     parser.add_argument(
+        "--value-aggregate", choices=VALUE_AGGREGATES, default=None,
+        help="override the checkpoint's value_aggregate (key/value design; 'median': ViPConfig.value_median_dims)",
+    )  # fmt: skip
+    parser.add_argument(
         "--hold-after-plan", action="store_true",
         help="zero motion once the clock passes the training horizon (ViPConfig.hold_after_plan; inference only)",
     )  # fmt: skip
@@ -123,6 +128,8 @@ def main(argv=None) -> None:
 
         check_value_guidance(args.value_guidance, "scripts.prompted_success --value-guidance: ViPConfig")
         settings["value_guidance"] = args.value_guidance
+    if args.value_aggregate is not None:
+        settings["value_aggregate"] = args.value_aggregate
     cells = []
     for tier in args.tiers:
         prompt_set = PromptSet.from_json(args.prompts / f"{tier}_v{args.variant}.json")
@@ -168,7 +175,8 @@ def main(argv=None) -> None:
                     + "  ".join(f"{t} {100 * np.mean([a[t] for a in at]):5.1f}" for t in args.tasks)
                 )
     result = {"checkpoint": str(args.checkpoint), "library": str(args.dataset), "variant": args.variant,
-              "value_guidance": settings.get("value_guidance"),
+              "value_guidance": settings.get("value_guidance"), "value_aggregate": settings.get("value_aggregate"),
+              "value_median_dims": settings.get("value_median_dims"),
               "hold_after_plan": policy.config.hold_after_plan, "cells": cells, "summary": summary}  # fmt: skip
     if args.base_rate:
         behaviour = load_episode_outcomes(args.dataset)["behaviour"]

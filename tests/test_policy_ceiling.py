@@ -279,9 +279,10 @@ def test_prompted_success_runs_the_benchmarks_prompted_cell_on_any_checkpoint(ta
     prompted_success(
         ["--checkpoint", str(checkpoint), "--dataset", str(play), "--prompts", str(prompts), "--tiers", "wild",
          "--tasks", "close_drawer", "push_cup_forward", "--prompts-per-task", "1", "--episodes", "1", "--base-rate",
-         "--all-tests", "--json", str(out)]
+         "--all-tests", "--value-aggregate", "median", "--json", str(out)]
     )  # fmt: skip
     result = json.loads(out.read_text())
+    assert result["value_aggregate"] == "median"  # the override is what ran, and is recorded
     # the cup's prompt is the drawer's video (the prompt set maps both to it)
     cell, cup_cell = result["cells"]
     assert cell["k"] >= 1 and cell["episodes"] == 1 and cell["success"] in (0.0, 1.0)
@@ -339,6 +340,8 @@ def test_the_sweep_is_default_chosen_or_switched_off_by_name():
     assert requested_conditions(parse([*base, "--no-sweep"])) == ["oracle_k", "random"]
     assert parse(base).action_repeat is None and parse([*base, "--action-repeat", "5"]).action_repeat == 5
     assert parse(base).hold_after_plan is None and parse([*base, "--hold-after-plan"]).hold_after_plan is True
+    assert parse(base).value_median_dims is None
+    assert parse([*base, "--value-median-dims", "0", "1"]).value_median_dims == [0, 1]
     for bad in (["--sweep"], ["--sweep", "0.5", "--no-sweep"]):
         with pytest.raises(SystemExit):
             parse([*base, *bad])
