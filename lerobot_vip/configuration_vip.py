@@ -131,9 +131,9 @@ class ViPConfig(PreTrainedConfig):
         value_aggregate: how the k retrieved values combine: "mean" (default, the paper's aggregate applied
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
             of the k values nearest their value-space medoid) or "median" (per number, the median of the k
-            values: robust to the few plans far from the rest) or "trimmed_mean" (per number, the mean of the middle
-            half of the k values) or "code_mean" (each value encoded by g_psi, the
-            k codes averaged) (key/value design).
+            values, for the state dimensions ``value_median_dims``: robust to the few plans far from the rest) or
+            "trimmed_mean" (per number, the mean of the middle half of the k values) or "code_mean" (each value
+            encoded by g_psi, the k codes averaged) (key/value design).
         value_median_dims: for value_aggregate="median" on a trajectory value, the state dimensions whose plan
             numbers take the median; every other number takes the mean. Default (0, 1, 2): TableTop's hand x, y, z,
             the gripper (bimodal in play, -1 or 1) by its mean; list every dimension for the median of every number.

@@ -120,8 +120,11 @@ class ViPPromptRetrievalStep(ProcessorStep):
             step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
             take their settings from the config they are given instead.
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
-        value_aggregate: "medoid", "mean", "mode", "median", "trimmed_mean" or "code_mean" (``episode_values.VALUE_AGGREGATES``), key/value
-            design only.
+        value_aggregate: "medoid", "mean", "mode", "median", "trimmed_mean" or "code_mean"
+            (``episode_values.VALUE_AGGREGATES``), key/value design only.
+        value_median_dims, value_frame_dim: for "median", the state dimensions whose plan numbers take the median
+            (the rest the mean) and S, the numbers per plan point (``ViPConfig.value_median_dims``,
+            ``ViPConfig.value_frame_dim``); None / 0: every number's median.
         value_guidance: g, the aggregated value moved away from the library's mean value mu, mu + g (value - mu)
             (``episode_values.guide_value``; 1 = the aggregate itself), key/value design only.
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
@@ -146,8 +149,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     design: str = "paper"
     value_aggregate: str = "medoid"
     value_guidance: float = 1.0
-    # "median": the state dimensions that take it (None: every number, as steps saved before session 44) and
-    # S, the numbers per plan point (0: unknown)
+    # None / 0 (every number's median) is also what a step saved before these settings existed loads with
     value_median_dims: tuple[int, ...] | None = None
     value_frame_dim: int = 0
     knn_smoothing: float = 0.0
