@@ -29,6 +29,13 @@ def segment_plans(windows: Path) -> dict[int, np.ndarray]:
     files = sorted(windows.glob("data/*/*.parquet"))
     if not files:
         raise FileNotFoundError(f"No data/*/*.parquet under '{windows}': pass a segment-window library.")
+    import pyarrow.parquet as pq
+
+    if SEGMENT_STATE not in pq.read_schema(files[0]).names:
+        raise ValueError(
+            f"'{windows}' has no '{SEGMENT_STATE}': it is not a segment-window library; build one with "
+            "python -m dataset_builders.build_segment_windows --play PLAY --out WINDOWS."
+        )
     table = pd.concat([pd.read_parquet(f, columns=["episode_index", SEGMENT_STATE]) for f in files])
     plans = {}
     for episode, rows in table.groupby("episode_index")[SEGMENT_STATE]:

@@ -162,3 +162,19 @@ def test_plan_lookahead_reads_the_segments_plan_against_the_hand(windows):
     torch.testing.assert_close(
         ahead[: L - 2], plan[L].expand(L - 2, -1)
     )  # the reach aims at the segment's start
+
+
+def test_the_plan_spread_probe_reads_each_windows_segment_and_refuses_a_play_library(play, windows, capsys):
+    """scripts/positive_plan_spread.py: a window's plan is its segment state after the reach; a play dataset (no
+    segment state) is refused with the builder named."""
+    from scripts.positive_plan_spread import main as spread
+    from scripts.positive_plan_spread import segment_plans
+
+    plans = segment_plans(windows)
+    states = dict(read_play_episodes(play))[0]["observation.state"]
+    assert sorted(plans) == [0, 1, 2, 3] and plans[1].shape == (L, states.shape[1])
+    np.testing.assert_array_equal(plans[1], states[2 * L :])  # window 1: play episode 0's segment 2
+    spread([str(windows), "--tasks", "close_drawer"])
+    assert "close_drawer" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="build_segment_windows"):
+        spread([str(play)])
