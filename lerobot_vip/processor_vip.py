@@ -73,6 +73,13 @@ RETRIEVAL_SETTINGS = (
     "value_frame_dim",
 )
 
+
+def _median_dims(settings: dict[str, Any]) -> tuple[int, ...] | None:
+    """The settings' value_median_dims as a tuple (a saved step or a CLI override may give a list), or None."""
+    dims = settings["value_median_dims"]
+    return None if dims is None else tuple(dims)
+
+
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
 # --policy.path=... --policy.prompt_set=...` builds the policy from the CLI-overridden config, then loads the
 # saved preprocessor, whose step config was frozen at training time and which LeRobot builds without the
@@ -244,7 +251,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             s["encoder_path"],
             s["value_aggregate"],
             s["value_guidance"],
-            None if s["value_median_dims"] is None else tuple(s["value_median_dims"]),
+            _median_dims(s),
             s["dvd_path"],
         )
         if key not in self._cache:
@@ -293,9 +300,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
-        median_dims = None if s["value_median_dims"] is None else tuple(s["value_median_dims"])
         embedding, value = library.conditioning(
-            rows, s["value_aggregate"], s["value_guidance"], median_dims, int(s["value_frame_dim"] or 0)
+            rows, s["value_aggregate"], s["value_guidance"], _median_dims(s), int(s["value_frame_dim"] or 0)
         )
         if self.design == "key_value":
             if value is None:
