@@ -46,7 +46,7 @@ import torch
 from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from eval.translation_precision import library_separability
-from lerobot_vip.episode_values import VALUE_AGGREGATES
+from lerobot_vip.episode_values import BY_DIMS_AGGREGATES, VALUE_AGGREGATES
 
 PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
@@ -272,7 +272,7 @@ def evaluate_checkpoint(
                     "value_aggregate": config.value_aggregate if config.design == "key_value" else None,
                     "value_guidance": config.value_guidance if config.design == "key_value" else None,
                     "value_median_dims": list(config.value_median_dims)
-                    if config.design == "key_value" and config.value_aggregate == "median"
+                    if config.design == "key_value" and config.value_aggregate in BY_DIMS_AGGREGATES
                     else None,
                     "time_input": config.time_input,
                     "action_repeat": config.action_repeat,

@@ -24,6 +24,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
 from lerobot_vip.episode_values import (
+    BY_DIMS_AGGREGATES,
     DESIGNS,
     VALUE_AGGREGATES,
     VALUE_REPRESENTATIONS,
@@ -132,10 +133,13 @@ class ViPConfig(PreTrainedConfig):
             to values), "medoid" (the retrieved episode nearest the mean key) or "mode" (the mean of the half
             of the k values nearest their value-space medoid) or "median" (per number, the median of the k
             values, for the state dimensions ``value_median_dims``: robust to the few plans far from the rest) or
-            "trimmed_mean" (per number, the mean of the middle half of the k values) or "code_mean" (each value
-            encoded by g_psi, the k codes averaged) (key/value design).
+            "trimmed_mean" (per number, the mean of the middle half of the k values) or "geometric_median" (the
+            k whole values weighted by Weiszfeld's 1 / distance to their geometric median over the numbers of
+            ``value_median_dims``: robust like the median, and a weighted mean of whole plans) or "code_mean"
+            (each value encoded by g_psi, the k codes averaged) (key/value design).
         value_median_dims: for value_aggregate="median" on a trajectory value, the state dimensions whose plan
-            numbers take the median; every other number takes the mean. Default (0, 1, 2): TableTop's hand x, y, z,
+            numbers take the median; every other number takes the mean. For "geometric_median", the dimensions
+            whose numbers the distances are measured over (the weights then average every number). Default (0, 1, 2): TableTop's hand x, y, z,
             the gripper (bimodal in play, -1 or 1) by its mean; list every dimension for the median of every number.
             Inference only.
         value_guidance: g, inference only (key/value design): the aggregated value moved away from the library's
@@ -434,7 +438,7 @@ class ViPConfig(PreTrainedConfig):
             )
         value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
         if (
-            self.value_aggregate == "median"
+            self.value_aggregate in BY_DIMS_AGGREGATES
             and self.value_frame_dim
             and not all(0 <= d < self.value_frame_dim for d in self.value_median_dims)
         ):

@@ -27,6 +27,14 @@ At inference the prompt retrieves the top-k episodes by key; the values of those
     "mode":   the mean of the half of the k values nearest their value-space medoid: when the retrieved
               plans fall into two groups (say, the same push made in the second or the third play segment),
               the plan of the larger group instead of the blur between the two.
+    "median": per number, the median of the k (for the state dimensions ``value_median_dims``, the mean for the
+              rest): a few plans far from the rest cannot drag it, but the median of each point may come from a
+              different plan, so the median path need not be one any plan resembles.
+    "trimmed_mean": per number, the mean of the middle half of the k.
+    "geometric_median": the point of value space with the least summed distance to the k values (Weiszfeld's
+              iteration, over the numbers of ``value_median_dims``), written as a weighted mean of the k whole
+              values, weights 1 / distance: robust to the far few like the median, and a weighted mean of whole
+              plans, so a mean of straight pushes stays a straight push; the same weights average every number.
     "code_mean": the mean taken after g_psi instead of before, mean_i g_psi(v_i): the k values are handed over
               as they are, concatenated (k * V,), and the policy encodes each and averages the codes (one
               episode's code is what training conditions on; g_psi of a mean of k disagreeing trajectories is
@@ -45,7 +53,9 @@ import torch
 
 OBS_EPISODE_VALUE = "observation.episode_value"
 OBS_STATE = "observation.state"  # lerobot.utils.constants.OBS_STATE
-VALUE_AGGREGATES = ("medoid", "mean", "mode", "median", "trimmed_mean", "code_mean")
+VALUE_AGGREGATES = ("medoid", "mean", "mode", "median", "trimmed_mean", "geometric_median", "code_mean")
+# the aggregates that read ViPConfig.value_median_dims (the state dimensions they are robust over)
+BY_DIMS_AGGREGATES = ("median", "geometric_median")
 DESIGNS = ("paper", "key_value")
 VALUE_SMOOTHING_SPACES = ("value", "scene_change")
 VALUE_REPRESENTATIONS = ("trajectory", "occupancy", "trajectory+occupancy")
@@ -310,6 +320,12 @@ def aggregate_values(
             value[by_mean] = chosen.mean(0)[by_mean]
     elif how == "trimmed_mean":
         value = trimmed_mean(values.index_select(0, rows))
+    elif how == "geometric_median":
+        chosen = values.index_select(0, rows).float()  # (k, V)
+        over = slice(None)
+        if median_dims is not None and frame_dim > 0:
+            over = median_number_mask(values.shape[1], tuple(median_dims), frame_dim)
+        value = geometric_median_weights(chosen[:, over]) @ chosen  # (k,) @ (k, V) -> (V,)
     elif how == "code_mean":
         if guidance != 1.0:
             raise ValueError(
@@ -333,6 +349,24 @@ def median_number_mask(value_size: int, median_dims: tuple[int, ...], frame_dim:
             f"give indices in [0, {frame_dim})."
         )
     return torch.isin(torch.arange(value_size) % frame_dim, torch.tensor(median_dims, dtype=torch.long))
+
+
+def geometric_median_weights(points: torch.Tensor, iterations: int = 100, tol: float = 1e-7) -> torch.Tensor:
+    """Weiszfeld's iteration for the geometric median m of ``points`` (k, V): m <- sum_i w_i x_i with
+    w_i proportional to 1 / |x_i - m|, from the mean. Returns the final weights (k,), summing to 1, so that
+    weights @ points is m (and the same weights can average other numbers of the same k rows). A point that m
+    reaches (distance < tol) is not divided by zero: its distance is floored at tol."""
+    points = points.double()
+    weights = torch.full((points.shape[0],), 1.0 / points.shape[0], dtype=points.dtype)
+    centre = weights @ points
+    for _ in range(iterations):
+        inverse = 1.0 / torch.linalg.vector_norm(points - centre, dim=1).clamp_min(tol)  # (k,)
+        weights = inverse / inverse.sum()
+        moved = weights @ points
+        if torch.linalg.vector_norm(moved - centre) < tol:
+            break
+        centre = moved
+    return weights.float()
 
 
 def trimmed_mean(chosen: torch.Tensor, cut: float = 0.25) -> torch.Tensor:

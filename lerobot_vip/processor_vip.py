@@ -127,11 +127,12 @@ class ViPPromptRetrievalStep(ProcessorStep):
             step's own, later loads do not change it. ``make_vip_pre_post_processors`` builds steps that
             take their settings from the config they are given instead.
         design: "paper" (the policy gets the mean key) or "key_value" (it also gets an aggregated value).
-        value_aggregate: "medoid", "mean", "mode", "median", "trimmed_mean" or "code_mean"
+        value_aggregate: "medoid", "mean", "mode", "median", "trimmed_mean", "geometric_median" or "code_mean"
             (``episode_values.VALUE_AGGREGATES``), key/value design only.
         value_median_dims, value_frame_dim: for "median", the state dimensions whose plan numbers take the median
-            (the rest the mean) and S, the numbers per plan point (``ViPConfig.value_median_dims``,
-            ``ViPConfig.value_frame_dim``); None / 0: every number's median.
+            (the rest the mean; for "geometric_median", the numbers its distances are measured over) and S, the
+            numbers per plan point (``ViPConfig.value_median_dims``, ``ViPConfig.value_frame_dim``); None / 0:
+            every number.
         value_guidance: g, the aggregated value moved away from the library's mean value mu, mu + g (value - mu)
             (``episode_values.guide_value``; 1 = the aggregate itself), key/value design only.
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is

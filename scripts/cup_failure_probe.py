@@ -26,6 +26,7 @@ from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from lerobot_vip.embedding_library import KnnK
 from lerobot_vip.envs.tabletop import tabletop_env
+from lerobot_vip.episode_values import VALUE_AGGREGATES
 
 TASK = "push_cup_forward"
 RECORDS: list[dict] = []
@@ -95,11 +96,20 @@ def main() -> None:
         "--hold-after", type=int, default=None,
         help="probe only: hold the hand still from this step on (a window-trained policy's plan ends at 40)",
     )  # fmt: skip
+    parser.add_argument(
+        "--value-aggregate", choices=VALUE_AGGREGATES, default=None,
+        help="override the checkpoint's value_aggregate (key/value design; ViPConfig.value_median_dims as saved)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--hold-after-plan", action=argparse.BooleanOptionalAction, default=None,
+        help="override the checkpoint's hold_after_plan (ViPConfig.hold_after_plan)",
+    )  # fmt: skip
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
     _record_steps(args.hold_after)
-    saved = SavedPolicy(args.checkpoint)
+    overrides = {"value_aggregate": args.value_aggregate, "hold_after_plan": args.hold_after_plan}
+    saved = SavedPolicy(args.checkpoint, {name: v for name, v in overrides.items() if v is not None})
     retrieval = saved.retrieval
     if retrieval is None:
         raise SystemExit(f"'{args.checkpoint}' is a {saved.config.type} policy: the probe hands ViP checkpoints "
@@ -158,6 +168,8 @@ def main() -> None:
             "k": k,
             "condition": args.condition,
             "checkpoint": str(args.checkpoint),
+            "value_aggregate": saved.config.value_aggregate,
+            "hold_after_plan": saved.config.hold_after_plan,
             "summary": summary,
         }
         write_result(args.json, {**payload, "episodes": records, **provenance("scripts.cup_failure_probe")})

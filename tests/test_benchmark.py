@@ -201,6 +201,18 @@ def test_report_puts_segment_windows_beside_the_play_episodes_each_with_its_cont
     )
     zero_shot = text.split("## Table II layout")[1].split("\n## ")[0]
     assert "95.0" not in zero_shot and "40.0" not in zero_shot  # its own section, not the paper's table
+    # the median row (the same checkpoint, another aggregate): a third library block with its own controls
+    cells += [cell("vip_segment_windows_median", t, 0.15, **windows) for t in tasks]
+    cells += [cell("vip_segment_windows_median_random", t, 0.04) for t in tasks]
+    cells += [cell("vip_segment_windows_median_oracle", t, 0.99) for t in tasks]
+    lines = (
+        build_report(_results(cells), tmp_path).split("## A library of segment windows")[1].split("\n## ")[0]
+    )
+    lines = lines.splitlines()
+    assert "| ViP (Ours), segment windows, median | 15.0 | 15.0 |" in lines
+    assert "| ViP (Oracle, k), segment windows, median | 99.0 | 99.0 |" in lines
+    per_task = next(line for line in lines if line.startswith(f"| 1 | {tasks[0]} |"))
+    assert per_task.endswith("| 15.0 | 4.0 | 99.0 | 0.30 (0.20) | 0.40 (0.10) | 0.40 (0.10) |")
 
 
 def test_single_seed_rows_run_at_the_first_seed_and_unprompted_cells_have_their_own_count():
@@ -238,6 +250,7 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         "object_play",
         "vip_object_play",
         "vip_segment_windows",
+        "vip_segment_windows_median",
     )
     out = tmp_path / "bench"
     report = run_benchmark(size, out, rows, argv=[])
@@ -249,7 +262,9 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
     object_rows = {  # the named play variant: ViP on object-centric play at each k, its controls at that k
         f"vip_object_play{c}_k{k}" for c in ("", "_random", "_oracle") for k in OBJECT_PLAY_K
     }
-    windows_controls = {"vip_segment_windows_random", "vip_segment_windows_oracle"}
+    windows_controls = {
+        f"vip_segment_windows{a}{c}" for a in ("", "_median") for c in ("_random", "_oracle")
+    }  # the median row: the same checkpoint, its own controls
     assert {c["row"] for c in results["cells"]} == {
         *rows,
         "separability",
@@ -280,6 +295,17 @@ def test_a_tiny_run_goes_through_every_stage_and_resumes_cell_by_cell(tmp_path):
         json.loads((windows_config / "config.json").read_text())["value_key"] == "observation.segment_state"
     )
     assert "## A library of segment windows" in report.read_text()
+    assert "ViP (Oracle, k), segment windows, median |" in report.read_text()
+    for row in (
+        "vip_segment_windows_median",
+        "vip_segment_windows_median_random",
+        "vip_segment_windows_median_oracle",
+    ):
+        at = [c for c in results["cells"] if c["row"] == row]
+        assert len(at) == len(size.tasks) and {c["value_aggregate"] for c in at} == {"median"}
+    assert {c["value_aggregate"] for c in results["cells"] if c["row"] == "vip_segment_windows_oracle"} == {
+        "mean"
+    }
     random_at_k = [c for c in results["cells"] if c["row"] == f"vip_random_k{size.k_ablation[-1]}"]
     assert len(random_at_k) == len(size.tasks) and all(c["knn_k"] == size.k_ablation[-1] for c in random_at_k)
     assert {c["k"] for c in random_at_k} == {4}  # 25% of the 16-episode library

@@ -8,6 +8,7 @@ from lerobot_vip.embedding_library import EmbeddingLibrary
 from lerobot_vip.episode_values import (
     aggregate_values,
     check_value_guidance,
+    geometric_median_weights,
     medoid_row,
     mode_rows,
     occupancy_flow,
@@ -124,6 +125,43 @@ def test_the_median_of_the_hands_position_and_the_mean_of_the_gripper():
         aggregate_values(values, keys, rows, "median", median_dims=(2,), frame_dim=2)
     with pytest.raises(ValueError, match="not points x 3 state numbers"):
         aggregate_values(values, keys, rows, "median", median_dims=(0,), frame_dim=3)
+
+
+def test_the_geometric_median_is_a_weighted_mean_of_whole_plans_robust_to_far_ones():
+    # five straight pushes at x ~ 0 (2 points x (x, y)) and two far ones, crossing over: the per-number median
+    # takes its start from one plan and its end from another; the geometric median stays a weighted mean of plans
+    plans = torch.tensor(
+        [
+            [0.00, 0.0, 0.00, 1.0],
+            [0.01, 0.0, 0.01, 1.0],
+            [-0.01, 0.0, -0.01, 1.0],
+            [0.02, 0.0, 0.02, 1.0],
+            [-0.02, 0.0, -0.02, 1.0],
+            [3.0, 0.0, -3.0, 1.0],
+            [3.0, 0.0, -3.0, 1.0],
+        ]
+    )
+    keys = torch.nn.functional.normalize(torch.randn(7, 4, generator=torch.Generator().manual_seed(0)), dim=1)
+    rows = torch.arange(7)
+    geometric = aggregate_values(plans, keys, rows, "geometric_median")
+    mean = aggregate_values(plans, keys, rows, "mean")
+    assert abs(mean[0]) > 0.8  # the two far plans drag the mean's start 86 cm off
+    assert abs(geometric[0]) < 0.05 and abs(geometric[2]) < 0.05  # the geometric median: at the five
+    assert abs(geometric[0] - geometric[2]) < 0.01  # and straight, like each of them
+    # the point with the least summed distance: no small move of it lowers the sum
+    summed = lambda m: torch.linalg.vector_norm(plans - m, dim=1).sum()  # noqa: E731
+    for step in torch.eye(4) * 1e-3:
+        assert summed(geometric) <= summed(geometric + step) + 1e-6
+        assert summed(geometric) <= summed(geometric - step) + 1e-6
+    weights = geometric_median_weights(plans)
+    torch.testing.assert_close(weights.sum(), torch.tensor(1.0))
+    assert weights[5] < weights[0]
+    # over dims (0,) of S = 2 only, the distances ignore y; the same weights still average y (all 0 / 1 here)
+    on_x = aggregate_values(plans, keys, rows, "geometric_median", median_dims=(0,), frame_dim=2)
+    torch.testing.assert_close(on_x[[1, 3]], torch.tensor([0.0, 1.0]))
+    assert abs(on_x[0]) < 0.05
+    # a single retrieved plan is its own geometric median
+    torch.testing.assert_close(aggregate_values(plans, keys, torch.tensor([3]), "geometric_median"), plans[3])
 
 
 def test_library_hands_over_mean_key_and_aggregated_value():

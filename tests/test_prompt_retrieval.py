@@ -380,8 +380,9 @@ def test_value_smoothing_trains_on_means_of_values_of_episodes_that_moved_alike(
 
 def test_the_median_reaches_the_policy_for_the_named_state_dimensions_only(library, encoder_dir):
     """value_aggregate='median' through the step: the numbers of value_median_dims take the median of the k, the
-    rest the mean; a step saved without these settings (before session 44) takes every number's median."""
-    from lerobot_vip.episode_values import OBS_EPISODE_VALUE
+    rest the mean; a step saved without these settings (before session 44) takes every number's median. And
+    'geometric_median', whose distances are measured over the same numbers."""
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE, geometric_median_weights
 
     values = torch.tensor([[0.0, -1.0], [1.0, 1.0], [5.0, 1.0]])  # one point x (x, gripper) per episode
     n = min(len(library), 3)
@@ -398,6 +399,11 @@ def test_the_median_reaches_the_policy_for_the_named_state_dimensions_only(libra
     torch.testing.assert_close(
         old.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], values[:n].median(0).values
     )
+    # the geometric median over the same dimension: a weighted mean of the k whole values, weights 1 / distance
+    geometric = make_step(kv_library, encoder_dir, design="key_value", value_aggregate="geometric_median",
+                          value_median_dims=(0,), value_frame_dim=2)  # fmt: skip
+    weights = geometric_median_weights(values[:n, :1])
+    torch.testing.assert_close(geometric.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], weights @ values[:n])
 
 
 @pytest.mark.parametrize(("aggregate", "guidance"), [("mean", 1.0), ("medoid", 1.0), ("mean", 2.5)])

@@ -60,6 +60,9 @@ LABELS = {
     "vip_segment_windows": "ViP (Ours), a library of segment windows",
     "vip_segment_windows_random": "ViP (Random), a library of segment windows",
     "vip_segment_windows_oracle": "ViP (Oracle, k), a library of segment windows",
+    "vip_segment_windows_median": "ViP (Ours), segment windows, the median of the retrieved plans",
+    "vip_segment_windows_median_random": "ViP (Random), segment windows, the median of the retrieved plans",
+    "vip_segment_windows_median_oracle": "ViP (Oracle, k), segment windows, the median of the retrieved plans",
 }
 PROMPTED = (
     "human_video_as_input", "vip_cosine", "vip_dvd", "vip_paper_design", "vip", "vip_agent_agnostic",
@@ -465,16 +468,22 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
         return []
 
     w = "vip_segment_windows"  # (library, ours, its ViP (Random), its ViP (Oracle, k))
-    libraries = (
+    libraries = [
         ("play episodes", "vip", "vip_random", "vip_oracle"),
         ("segment windows", w, f"{w}_random", f"{w}_oracle"),
-    )
+    ]
+    if select(cells, row=f"{w}_median"):  # the same checkpoint, --policy.value_aggregate=median
+        libraries.append(
+            ("segment windows, median", f"{w}_median", f"{w}_median_random", f"{w}_median_oracle")
+        )
     lines = ["", "## A library of segment windows (dataset_builders/build_segment_windows.py)", "",
              "The same play episodes cut into windows: each play segment s >= 1 with the segment before it (its reach) "
              "as an episode, keyed on segment s alone, its value the segment's own plan (`--policy.value_key="
              "observation.segment_state`), held still after the window's 40 steps (`--policy.hold_after_plan=true`); ViP "
              "trained on it with the vip row's recipe and prompted by the same held-out "
-             "human videos, its ViP (Random) and ViP (Oracle, k) (windows whose segment did the task) beside it. The "
+             "human videos, its ViP (Random) and ViP (Oracle, k) (windows whose segment did the task) beside it; "
+             "\"median\": the same checkpoint handed the per-number median of the k retrieved plans' hand x, y, z "
+             "instead of their mean (`--policy.value_aggregate=median`, inference only). The "
              "paper's three tasks, success % (sd over training seeds).", ""]  # fmt: skip
     for tier in size["tiers"]:
         lines += _tier_table_head(tier, variants)

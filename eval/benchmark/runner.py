@@ -52,6 +52,9 @@ Rows (a row is a method; every row of a variant and task runs on the same evalua
 |                      | dataset_builders/build_segment_windows.py), the vip row's recipe, with its controls |
 |                      | (vip_segment_windows_random, _oracle: windows whose segment did the task); the      |
 |                      | paper's tasks                                                                       |
+| vip_segment_windows_median | the same checkpoint with --policy.value_aggregate=median (per number, the     |
+|                      | median of the k retrieved plans' hand x, y, z; inference only), with its controls    |
+|                      | (vip_segment_windows_median_random, _oracle)                                        |
 
 Zero-shot integrity: the encoders see human videos only, ViP and the *_play baselines never see a task
 label; the outcome labels of play episodes are read here for the oracle and random controls and for
@@ -73,6 +76,7 @@ from eval.benchmark.cells import CellStore, cell_id
 from eval.benchmark.sizes import (
     HELD_OUT_TASKS,
     OBJECT_PLAY_K,
+    SEGMENT_WINDOW_AGGREGATES,
     SEGMENT_WINDOW_ROWS,
     TABLE_I_DEMO_VARIANTS,
     TABLE_I_ROWS,
@@ -508,9 +512,13 @@ class Benchmark:
         from dataset_builders.build_segment_windows import SEGMENT_STATE
 
         row, tasks = "vip_segment_windows", self.size.tasks
-        cells = [cell_id(f"separability_{row}", variant, "all", seed),
-                 *self.prompted_cell_ids(row, variant, seed, tuple(prompts), tasks),
-                 *(cell_id(f"{row}_{c}", variant, t, seed) for c in ("random", "oracle") for t in tasks)]  # fmt: skip
+        # (row, its overrides of the checkpoint's settings): the median row is the same checkpoint evaluated with
+        # --policy.value_aggregate=median (inference only)
+        evaluated = [(r, o) for r, o in SEGMENT_WINDOW_AGGREGATES.items() if r == row or self.wants(r)]
+        cells = [cell_id(f"separability_{row}", variant, "all", seed)]
+        for r, _ in evaluated:
+            cells += [*self.prompted_cell_ids(r, variant, seed, tuple(prompts), tasks),
+                      *(cell_id(f"{r}_{c}", variant, t, seed) for c in ("random", "oracle") for t in tasks)]  # fmt: skip
         if self.store.stored(cells):
             return  # measured: neither its library nor its training are needed
         windows = stages.segment_windows(folder / "play_windows", play, logs / "play_windows.log")
@@ -520,14 +528,16 @@ class Benchmark:
                                 f"--policy.value_key={SEGMENT_STATE}",
                                 # a window's plan is 40 steps, the evaluation's episode 60: still after it
                                 "--policy.hold_after_plan=true"])  # fmt: skip
-        policy = SavedPolicy(checkpoint)
-        outcomes = library_outcomes(windows, policy.retrieval.library.episode_index)
-        self.separability_cell(row, policy, outcomes, variant, seed)
-        self.prompted_cells(row, policy, outcomes, variant, seed, prompts, {}, tasks=tasks)
-        for control, condition in CONTROLS:  # vip_random -> vip_segment_windows_random
-            self.control_cells(control.replace("vip_", f"{row}_"), condition, policy, outcomes, variant, seed,
-                               tasks=tasks)  # fmt: skip
-        policy.close()
+        for r, overrides in evaluated:
+            policy = SavedPolicy(checkpoint, overrides)
+            outcomes = library_outcomes(windows, policy.retrieval.library.episode_index)
+            if r == row:
+                self.separability_cell(row, policy, outcomes, variant, seed)
+            self.prompted_cells(r, policy, outcomes, variant, seed, prompts, {}, tasks=tasks)
+            for control, condition in CONTROLS:  # vip_random -> vip_segment_windows_random, ..._median_random
+                self.control_cells(control.replace("vip_", f"{r}_"), condition, policy, outcomes, variant, seed,
+                                   tasks=tasks)  # fmt: skip
+            policy.close()
 
     # --- training -----------------------------------------------------------------------------------
     def rekeyed_cells(
@@ -723,6 +733,7 @@ class Benchmark:
                             "library_size": len(retrieval.library), "library_base_rate": float(outcomes[task].mean()),
                             "prompt_seconds": translate_s, "episode_seconds": result["seconds"] / self.size.episodes,
                             "similarity": s["similarity"], "knn_k": s["knn_k"],
+                            "value_aggregate": s["value_aggregate"] if retrieval.design == "key_value" else None,
                         }  # fmt: skip
 
                     self._report(self.store.get_or_run(cell_id(row, variant, task, seed, tier, i), measure))
@@ -742,7 +753,11 @@ class Benchmark:
             t = self.all_tasks.index(task)
 
             def measure(task=task, t=t) -> dict:
-                base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k,
+                retrieval = policy.retrieval
+                aggregate = (
+                    retrieval.settings()["value_aggregate"] if retrieval.design == "key_value" else None
+                )
+                base = {**self._base(row, variant, task, seed), "k": k, "knn_k": knn_k, "value_aggregate": aggregate,
                         "library_size": len(library), "library_base_rate": float(outcomes[task].mean())}  # fmt: skip
                 try:  # e.g. too few positives in a small library: reported, not fatal
                     success = control_success(

@@ -121,6 +121,18 @@ class BenchmarkSize:
         return row not in self.single_seed_rows or seed == self.seeds[0]
 
 
+# A library of segment windows (dataset_builders/build_segment_windows.py; issue 9): the same play episodes, each
+# segment s >= 1 with its reach as an episode, keyed on the segment alone, the value the segment's own plan
+# (--policy.value_key=observation.segment_state); ViP trained on it with the vip row's recipe, prompted by the same
+# human videos, with its ViP (Random) and ViP (Oracle, k) controls (vip_segment_windows_random / _oracle). The
+# paper's three tasks.
+# vip_segment_windows_median: the same checkpoint evaluated with the median of the retrieved plans (per number, for
+# the hand's x, y, z; --policy.value_aggregate=median, inference only; docs/policy_ceiling.md, session 44).
+SEGMENT_WINDOW_AGGREGATES: dict[str, dict] = {
+    "vip_segment_windows": {},
+    "vip_segment_windows_median": {"value_aggregate": "median"},
+}
+SEGMENT_WINDOW_ROWS: tuple[str, ...] = tuple(SEGMENT_WINDOW_AGGREGATES)
 ALL_ROWS: tuple[str, ...] = (
     "random_play",
     "vip_random",
@@ -143,7 +155,7 @@ ALL_ROWS: tuple[str, ...] = (
     "vip_dvd_unseen_demos",
     "object_play",
     "vip_object_play",
-    "vip_segment_windows",
+    *SEGMENT_WINDOW_ROWS,
 )
 # The paper's Table I (not zero-shot): the DVD similarity is trained on human videos plus labelled robot demos
 # collected in env 1 and its rearranged version (env 4) (those of the two a size evaluates; env 1 at least), of
@@ -162,12 +174,6 @@ OBJECT_PLAY_ROWS: tuple[str, ...] = ("object_play", "vip_object_play")
 # 3% is the vip row's own k; 5% and 10% are points of the full size's k ablation of the paper's play, so both plays
 # are compared at equal k (session 25's side runs on s0 v1's own prompts pointed to 6-15%: docs/policy_ceiling.md).
 OBJECT_PLAY_K: tuple[str, ...] = ("3%", "5%", "10%")
-# A library of segment windows (dataset_builders/build_segment_windows.py; issue 9): the same play episodes, each
-# segment s >= 1 with its reach as an episode, keyed on the segment alone, the value the segment's own plan
-# (--policy.value_key=observation.segment_state); ViP trained on it with the vip row's recipe, prompted by the same
-# human videos, with its ViP (Random) and ViP (Oracle, k) controls (vip_segment_windows_random / _oracle). The
-# paper's three tasks.
-SEGMENT_WINDOW_ROWS: tuple[str, ...] = ("vip_segment_windows",)
 # Rows whose cost is an extra policy training per (variant, seed), or per task: left out of the demo size.
 EXPENSIVE_ROWS: tuple[str, ...] = (
     "vip_cosine", "diffusion_play", "act_expert", "diffusion_expert", *OBJECT_PLAY_ROWS, *SEGMENT_WINDOW_ROWS,
