@@ -178,3 +178,27 @@ def test_the_plan_spread_probe_reads_each_windows_segment_and_refuses_a_play_lib
     assert "close_drawer" in capsys.readouterr().out
     with pytest.raises(ValueError, match="build_segment_windows"):
         spread([str(play)])
+
+
+def test_the_plan_tracking_probe_reads_the_windows_plans_and_aggregates_them_as_the_preprocessor_does(
+    windows,
+):
+    """scripts/plan_tracking_probe.py: a window's plan is its whole segment state (reach held, then the segment),
+    aggregated per number as the preprocessor aggregates values; the error is the hand minus the plan per step."""
+    from scripts.plan_tracking_probe import aggregate_plan, tracking_errors, window_frames
+
+    frames = window_frames(windows)
+    assert sorted(frames) == [0, 1, 2, 3] and frames[1].shape == (2 * L, 3)
+    np.testing.assert_array_equal(frames[1][:L], np.repeat(frames[1][L : L + 1], L, 0))  # the reach: held
+    plans = np.array([[[0.0, 0.0, 1.0]], [[1.0, 10.0, 2.0]], [[5.0, 20.0, 9.0]]])  # (k = 3, 1 frame, x y z)
+    np.testing.assert_allclose(aggregate_plan(plans, "mean", None), [[2.0, 10.0, 4.0]])
+    np.testing.assert_allclose(
+        aggregate_plan(plans, "median", (0,)), [[1.0, 10.0, 4.0]]
+    )  # x: median, y z: mean
+    np.testing.assert_allclose(aggregate_plan(plans, "median", (0, 1, 2, 3)), [[1.0, 10.0, 2.0]])
+    with pytest.raises(ValueError, match="geometric_median"):
+        aggregate_plan(plans, "geometric_median", None)
+    hand = np.zeros((2, 3, 3))
+    hand[:, 2, 0] = [0.01, 0.03]  # the hand 1 and 3 cm right of the plan at step 2
+    errors = tracking_errors(hand, np.zeros((2, 3, 3)), {"end": 2})
+    assert errors == {"end": [2.0, 0.0, 0.0]}

@@ -1,0 +1,169 @@
+"""Does the policy follow the plan it is handed? (issue 9, research probe)
+
+For a checkpoint trained on a library of segment windows (``dataset_builders.build_segment_windows``, the value
+``observation.segment_state``: the window's 2L frames, the reach with the segment's first state held, then the
+segment), rolls ``--task`` out through the policy ceiling's own rollout under
+
+- ``oracle_1``: one window that did the task, its own plan, as in training;
+- ``oracle_k``: k such windows and the checkpoint's aggregate of their plans (``--value-aggregate`` overrides it),
+
+and compares where the hand went with where the plan put it: the hand minus the plan (x, y, z, cm) at the reach's
+end (step L), halfway through the segment and at its last frame (2L - 1), averaged over the episodes, beside the
+success rate and the plan's own start and end. A policy that follows its plan has errors near 0 under both; one
+that follows single plans only has them under ``oracle_1`` alone.
+
+The plan compared with is the aggregate of the k windows' raw frames (x, y, z) by the same rule the preprocessor
+applies to their standardised values (mean, median, trimmed mean: each commutes with the per-number standardisation,
+so it is the plan the policy was handed, un-standardised).
+
+    PYTHONPATH=. python -m scripts.plan_tracking_probe --checkpoint CKPT/pretrained_model \
+        --dataset outputs/segments/win1000p_v4 --variant 4 --task push_cup_forward --k 60 --episodes 30 \
+        --hold-after-plan --json outputs/plan_tracking.json
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from eval.policy_ceiling import EVAL_SEED, condition_rows, library_outcomes
+from eval.provenance import provenance, write_result
+from eval.rollouts import SavedPolicy
+from lerobot_vip.envs.tabletop import tabletop_env
+
+PROBED_AGGREGATES = ("mean", "median", "trimmed_mean")  # the ones that commute with the value standardisation
+
+
+def window_frames(windows: Path) -> dict[int, np.ndarray]:
+    """window index -> (2L, 3) the hand's x, y, z of its ``observation.segment_state`` (the plan it conditions on)."""
+    import pandas as pd
+
+    from dataset_builders.build_segment_windows import SEGMENT_STATE
+    from scripts.positive_plan_spread import segment_plans
+
+    segment_plans(windows)  # refuses a play library with the builder named
+    table = pd.concat(
+        pd.read_parquet(f, columns=["episode_index", SEGMENT_STATE])
+        for f in sorted(windows.glob("data/*/*.parquet"))
+    )
+    return {
+        int(e): np.stack(r.values)[:, :3].astype(np.float64)
+        for e, r in table.groupby("episode_index")[SEGMENT_STATE]
+    }
+
+
+def aggregate_plan(plans: np.ndarray, how: str, median_dims: tuple[int, ...] | None) -> np.ndarray:
+    """(k, 2L, 3) plans -> (2L, 3) by ``how``, as ``episode_values.aggregate_values`` combines values (the median
+    for the dimensions ``median_dims`` only, the mean for the others)."""
+    from lerobot_vip.episode_values import trimmed_mean
+
+    if how == "mean":
+        return plans.mean(0)
+    if how == "trimmed_mean":
+        return trimmed_mean(torch.as_tensor(plans).flatten(1)).reshape(plans.shape[1:]).numpy()
+    if how == "median":
+        out = plans.mean(0)
+        dims = (
+            list(range(plans.shape[2]))
+            if median_dims is None
+            else [d for d in median_dims if d < plans.shape[2]]
+        )
+        out[:, dims] = np.median(plans[:, :, dims], axis=0)
+        return out
+    raise ValueError(
+        f"plan_tracking_probe compares plans aggregated by one of {PROBED_AGGREGATES}, not {how!r}."
+    )
+
+
+def tracking_errors(hand: np.ndarray, plans: np.ndarray, steps: dict[str, int]) -> dict[str, list[float]]:
+    """Mean hand minus plan (cm) at each named step. hand: (E, T + 1, 3) the hand after each step (index 0: the
+    reset); plans: (E, 2L, 3), frame t the state the plan holds before step t + 1."""
+    return {name: (100 * (hand[:, t] - plans[:, t]).mean(0)).round(2).tolist() for name, t in steps.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--dataset", type=Path, required=True, help="the segment-window library it was trained on")
+    p.add_argument("--variant", type=int, default=1)
+    p.add_argument("--task", default="push_cup_forward")
+    p.add_argument("--k", type=int, default=None, help="oracle_k's k (default: the checkpoint's)")
+    p.add_argument("--episodes", type=int, default=30)
+    p.add_argument("--value-aggregate", choices=PROBED_AGGREGATES, default=None)
+    p.add_argument("--hold-after-plan", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+
+    frames = window_frames(args.dataset)
+    overrides = {"value_aggregate": args.value_aggregate, "hold_after_plan": args.hold_after_plan}
+    saved = SavedPolicy(args.checkpoint, {n: v for n, v in overrides.items() if v is not None})
+    retrieval, config = saved.retrieval, saved.config
+    if retrieval is None or config.value_key != "observation.segment_state":
+        raise SystemExit(f"'{args.checkpoint}' is not a ViP checkpoint trained on segment windows "
+                         "(--policy.value_key=observation.segment_state): the probe compares the hand with such plans.")  # fmt: skip
+    from lerobot_vip.embedding_library import KnnK
+
+    episodes = [int(e) for e in retrieval.library.episode_index]
+    positives = library_outcomes(args.dataset, retrieval.library.episode_index)[args.task]
+    k = args.k or KnnK.parse(config.knn_k).resolve(len(episodes))
+    length = next(iter(frames.values())).shape[0] // 2  # L: the reach's frames, then the segment's
+    steps = {"reach end": length, "segment middle": length + length // 2, "segment end": 2 * length - 1}
+
+    paths: list[np.ndarray] = []
+    successes: list[bool] = []
+    original = tabletop_env.TableTopEnv.step
+
+    def step(self, action):  # record the hand after each step of every episode
+        if self._step_count == 0:
+            self._probe_hand = [self.ee_pos()]
+        out = original(self, action)
+        self._probe_hand.append(self.ee_pos())
+        if out[2] or out[3]:
+            paths.append(np.asarray(self._probe_hand))
+            successes.append(bool(out[4]["task_success"][args.task]))
+        return out
+
+    tabletop_env.TableTopEnv.step = step
+    result = {"task": args.task, "variant": args.variant, "k": k, "value_aggregate": config.value_aggregate,
+              "hold_after_plan": config.hold_after_plan, "episodes": args.episodes, "steps": steps, "conditions": {}}  # fmt: skip
+    try:
+        for condition, count in (("oracle_1", 1), ("oracle_k", k)):
+            paths.clear()
+            successes.clear()
+            draws = condition_rows(
+                condition, args.task, positives, count, args.episodes, np.random.default_rng(0)
+            )
+            plans = []
+            for i, rows in enumerate(draws):
+                saved.rollout(
+                    args.task,
+                    args.variant,
+                    1,
+                    EVAL_SEED + i,
+                    retrieval.conditioning_for_rows(torch.as_tensor(rows)),
+                )
+                chosen = np.stack([frames[episodes[r]] for r in rows])  # (count, 2L, 3)
+                plans.append(aggregate_plan(chosen, config.value_aggregate, tuple(config.value_median_dims)))
+            # an episode that ended before the plan did keeps its last position (the hand no longer moves)
+            hand = np.stack(
+                [np.concatenate([path, path[-1:].repeat(2 * length, 0)])[: 2 * length] for path in paths]
+            )
+            plan = np.stack(plans)
+            row = {"success": float(np.mean(successes)), "hand_minus_plan_cm": tracking_errors(hand, plan, steps),
+                   "plan_start": plan[:, length].mean(0).round(3).tolist(), "plan_end": plan[:, -1].mean(0).round(3).tolist()}  # fmt: skip
+            result["conditions"][condition] = row
+            print(f"{condition} ({config.value_aggregate} of {count}): success {100 * row['success']:.0f}% of "
+                  f"{args.episodes}; hand - plan (cm) " + "; ".join(f"{n} {e}" for n, e in row["hand_minus_plan_cm"].items())
+                  + f"; plan from {row['plan_start']} to {row['plan_end']}")  # fmt: skip
+    finally:
+        tabletop_env.TableTopEnv.step = original
+        saved.close()
+    if args.json:
+        write_result(args.json, {**result, **provenance("scripts.plan_tracking_probe")})
+
+
+if __name__ == "__main__":
+    main()
