@@ -167,6 +167,9 @@ class ViPConfig(PreTrainedConfig):
             (v(t + Delta) - s_t) / sigma_s, v the aggregated value un-standardised to the state's units and
             interpolated in time, s_t the state, sigma_s its dataset std. Following the plan becomes an input
             instead of something the trunk must learn from a flat code (issue 9). Empty (default): off.
+        plan_lookahead_until: with plan_lookahead, the frame from which its inputs are zero: the policy is told
+            where the plan goes only before it (a segment window's reach, 20 frames: the hand led to where the plan
+            starts), and acts on the plan's code alone after it. None (default): over the whole episode.
         ema_decay: an exponential moving average of the weights (Polyak averaging, as diffusion policies keep):
             0 turns it off; with beta = ema_decay > 0 every training step sets theta_ema <- beta_t theta_ema +
             (1 - beta_t) theta, beta_t = min(beta, (1 + t) / (10 + t)) (the usual warm-up), and inference runs
@@ -236,6 +239,7 @@ class ViPConfig(PreTrainedConfig):
     value_smoothing_space: str = "value"
     scene_change_dims: tuple[int, ...] = ()
     plan_lookahead: tuple[int, ...] = ()
+    plan_lookahead_until: int | None = None
     ema_decay: float = 0.0
 
     # Training presets
@@ -352,6 +356,13 @@ class ViPConfig(PreTrainedConfig):
                     f"value_representation='trajectory' (got design={self.design!r}, value_key={self.value_key!r}, "
                     f"time_input={self.time_input}, value_representation={self.value_representation!r})."
                 )
+        if self.plan_lookahead_until is not None and (
+            not self.plan_lookahead or self.plan_lookahead_until < 1
+        ):
+            raise ValueError(
+                f"ViPConfig.plan_lookahead_until={self.plan_lookahead_until} is the frame from which plan_lookahead's "
+                f"inputs are zero: give a frame >= 1 together with plan_lookahead (got {list(self.plan_lookahead)})."
+            )
         if self.image_shift < 0:
             raise ValueError(f"ViPConfig.image_shift must be >= 0 pixels, got {self.image_shift}.")
         if len(self.image_channels) == 0:

@@ -301,15 +301,20 @@ class ViPPlanLookahead(nn.Module):
     when every episode is H frames long, as TableTop play is), and interpolated at t + Delta (held at the last point
     past the end):
 
-        out = (v(t + Delta) - s_t) / sigma_s for each Delta -> (B, len(Delta) * S), in the state's normalised units.
+        out = (v(t + Delta) - s_t) / sigma_s for each Delta -> (B, len(Delta) * S), in the state's normalised units;
+        with ``until`` (``plan_lookahead_until``) out = 0 from frame ``until`` on.
 
     The statistics are buffers, filled from the training dataset (``episode_values.plan_statistics``) and saved
     with the weights; a loaded checkpoint gets them from its model.safetensors.
     """
 
-    def __init__(self, lookahead: tuple[int, ...], points: int, horizon: int, state_dim: int, stats=None):
+    def __init__(
+        self, lookahead: tuple[int, ...], points: int, horizon: int, state_dim: int, stats=None,
+        until: int | None = None,
+    ):  # fmt: skip
         super().__init__()
         self.lookahead = tuple(lookahead)
+        self.until = until  # from this frame on the output is 0 (plan_lookahead_until; None: never)
         self.points, self.horizon, self.state_dim = points, horizon, state_dim
         value_dim = points * state_dim
         for name, size, fill in (
@@ -345,7 +350,12 @@ class ViPPlanLookahead(nn.Module):
             rows = torch.arange(b, device=value.device)
             point = plan[rows, lower] * (1 - w) + plan[rows, lower + 1] * w  # (B, S)
             outputs.append((point - hand) / (self.state_std + eps))
-        return torch.cat(outputs, dim=-1)
+        out = torch.cat(outputs, dim=-1)
+        if self.until is not None:  # only before frame `until` (a window's reach): zero after it
+            out = out * (
+                frames.reshape(b, 1) < self.until - 0.5
+            )  # frames = t / T * H: a float near an integer
+        return out
 
 
 class ViPModel(nn.Module):
@@ -379,6 +389,7 @@ class ViPModel(nn.Module):
                 config.episode_horizon,
                 int(config.input_features[OBS_STATE].shape[-1]),
                 plan_stats,
+                until=config.plan_lookahead_until,
             )
             if config.plan_lookahead
             else None

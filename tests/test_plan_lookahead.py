@@ -40,6 +40,13 @@ def test_the_plan_is_read_in_the_states_units_and_interpolated_at_t_plus_delta()
         rtol=1e-5,
         atol=1e-5,
     )
+    # plan_lookahead_until: the same before that frame, zero from it on (frames 5 and 18 against until = 10)
+    until = ViPPlanLookahead((5,), points=3, horizon=21, state_dim=2, stats=stats, until=10)
+    limited = until(value, state, frames)
+    torch.testing.assert_close(limited[:2], out[:2])
+    torch.testing.assert_close(limited[2], torch.zeros(2))
+    at = until(value[:1], state[:1], torch.tensor([[10.0 - 1e-4]]))  # t / T * H lands next to frame 10: at it
+    torch.testing.assert_close(at, torch.zeros(1, 2))
 
 
 def test_with_a_point_per_frame_the_lookahead_is_the_episodes_own_state_delta_frames_later(tiny_dataset):
@@ -98,6 +105,8 @@ def test_the_statistics_travel_with_the_checkpoint(tmp_path, tiny_dataset):
             "in the state's units",
         ),
         ({"plan_lookahead": (5,), "time_input": False}, "time_input=True"),
+        ({"plan_lookahead_until": 20}, "together with plan_lookahead"),
+        ({"plan_lookahead": (5,), "plan_lookahead_until": 0}, "a frame >= 1"),
     ],
 )
 def test_plan_lookahead_needs_a_state_plan_and_the_clock(tiny_dataset, kwargs, match):
