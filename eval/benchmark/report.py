@@ -464,7 +464,7 @@ def _segment_windows_section(cells: list[dict], size: dict) -> list[str]:
     """ViP on a library of segment windows beside ViP on the play episodes, each with its controls: per tier,
     then per task with the translation precision of wild prompts against each library's base rate."""
     variants, tasks = size["variants"], size["tasks"]
-    if not select(cells, row="vip_segment_windows"):
+    if not select(cells, row="vip_segment_windows") and not select(cells, row="vip_segment_windows_median"):
         return []
 
     w = "vip_segment_windows"  # (library, ours, its ViP (Random), its ViP (Oracle, k))

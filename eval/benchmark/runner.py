@@ -369,7 +369,7 @@ class Benchmark:
             self.paper_design_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_object_play"):
             self.object_play_cells(folder, logs, variant, seed, encoders, prompts)
-        if self.wants("vip_segment_windows"):
+        if any(self.wants(r) for r in SEGMENT_WINDOW_ROWS):
             self.segment_window_cells(folder, logs, play, variant, seed, encoders, prompts)
         if self.wants("vip_cosine") and design != "key_value":
             # the paper's design reads its keys: the cosine row needs its own training
@@ -508,13 +508,15 @@ class Benchmark:
         with the vip row's recipe, each window's segment as its value (``--policy.value_key``) and zero motion after
         the window's 40 steps (``--policy.hold_after_plan``, docs/policy_ceiling.md "k, and the end of the plan"): its prompted
         cells (``vip_segment_windows``), its ViP (Random) and ViP (Oracle, k) controls (``vip_segment_windows_random``
-        / ``_oracle``: windows whose segment did the task) and its separability, the paper's tasks."""
+        / ``_oracle``: windows whose segment did the task) and its separability, the paper's tasks; the
+        ``vip_segment_windows_median`` row evaluates the same checkpoint with the median of the retrieved plans
+        (``SEGMENT_WINDOW_AGGREGATES``), with its own controls."""
         from dataset_builders.build_segment_windows import SEGMENT_STATE
 
         row, tasks = "vip_segment_windows", self.size.tasks
         # (row, its overrides of the checkpoint's settings): the median row is the same checkpoint evaluated with
         # --policy.value_aggregate=median (inference only)
-        evaluated = [(r, o) for r, o in SEGMENT_WINDOW_AGGREGATES.items() if r == row or self.wants(r)]
+        evaluated = [(r, o) for r, o in SEGMENT_WINDOW_AGGREGATES.items() if self.wants(r)]
         cells = [cell_id(f"separability_{row}", variant, "all", seed)]
         for r, _ in evaluated:
             cells += [*self.prompted_cell_ids(r, variant, seed, tuple(prompts), tasks),
@@ -531,7 +533,7 @@ class Benchmark:
         for r, overrides in evaluated:
             policy = SavedPolicy(checkpoint, overrides)
             outcomes = library_outcomes(windows, policy.retrieval.library.episode_index)
-            if r == row:
+            if r == evaluated[0][0]:  # the library's, whichever rows are evaluated on it
                 self.separability_cell(row, policy, outcomes, variant, seed)
             self.prompted_cells(r, policy, outcomes, variant, seed, prompts, {}, tasks=tasks)
             for control, condition in CONTROLS:  # vip_random -> vip_segment_windows_random, ..._median_random
