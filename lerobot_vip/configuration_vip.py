@@ -138,10 +138,10 @@ class ViPConfig(PreTrainedConfig):
             ``value_median_dims``: robust like the median, and a weighted mean of whole plans) or "code_mean"
             (each value encoded by g_psi, the k codes averaged) (key/value design).
         value_median_dims: for value_aggregate="median" on a trajectory value, the state dimensions whose plan
-            numbers take the median; every other number takes the mean. For "geometric_median", the dimensions
-            whose numbers the distances are measured over (the weights then average every number). Default (0, 1, 2): TableTop's hand x, y, z,
+            numbers take the median; every other number takes the mean. Default (0, 1, 2): TableTop's hand x, y, z,
             the gripper (bimodal in play, -1 or 1) by its mean; list every dimension for the median of every number.
-            Inference only.
+            For "geometric_median", the dimensions whose numbers the distances are measured over (the weights then
+            average every number). Inference only.
         value_guidance: g, inference only (key/value design): the aggregated value moved away from the library's
             mean value mu, mu + g (value - mu), as classifier-free guidance does; at translation precision p the
             retrieved mean is about p positives + (1 - p) library, so g > 1 lets a partly right retrieval act like a

@@ -352,9 +352,8 @@ class ViPPlanLookahead(nn.Module):
             outputs.append((point - hand) / (self.state_std + eps))
         out = torch.cat(outputs, dim=-1)
         if self.until is not None:  # only before frame `until` (a window's reach): zero after it
-            out = out * (
-                frames.reshape(b, 1) < self.until - 0.5
-            )  # frames = t / T * H: a float near an integer
+            before = frames.reshape(b, 1) < self.until - 0.5  # frames = t / T * H, a float near an integer
+            out = out * before
         return out
 
 
