@@ -104,6 +104,9 @@ def main(argv: list[str] | None = None) -> None:
     if retrieval is None or config.value_key != "observation.segment_state":
         raise SystemExit(f"'{args.checkpoint}' is not a ViP checkpoint trained on segment windows "
                          "(--policy.value_key=observation.segment_state): the probe compares the hand with such plans.")  # fmt: skip
+    if config.value_aggregate not in PROBED_AGGREGATES:
+        raise SystemExit(f"'{args.checkpoint}' aggregates its plans by {config.value_aggregate!r}; the probe compares "
+                         f"the hand with plans aggregated by one of {PROBED_AGGREGATES}: pass --value-aggregate.")  # fmt: skip
     from lerobot_vip.embedding_library import KnnK
 
     episodes = [int(e) for e in retrieval.library.episode_index]
