@@ -156,7 +156,9 @@ def main(argv: list[str] | None = None) -> None:
             )
             plan = np.stack(plans)
             row = {"success": float(np.mean(successes)), "hand_minus_plan_cm": tracking_errors(hand, plan, steps),
-                   "plan_start": plan[:, length].mean(0).round(3).tolist(), "plan_end": plan[:, -1].mean(0).round(3).tolist()}  # fmt: skip
+                   "plan_start": plan[:, length].mean(0).round(3).tolist(), "plan_end": plan[:, -1].mean(0).round(3).tolist(),
+                   # the mean paths (2L, 3) over the episodes, for scripts/plan_tracking_picture.py
+                   "hand_path_mean": hand.mean(0).round(4).tolist(), "plan_path_mean": plan.mean(0).round(4).tolist()}  # fmt: skip
             result["conditions"][condition] = row
             print(f"{condition} ({config.value_aggregate} of {count}): success {100 * row['success']:.0f}% of "
                   f"{args.episodes}; hand - plan (cm) " + "; ".join(f"{n} {e}" for n, e in row["hand_minus_plan_cm"].items())

@@ -202,3 +202,38 @@ def test_the_plan_tracking_probe_reads_the_windows_plans_and_aggregates_them_as_
     hand[:, 2, 0] = [0.01, 0.03]  # the hand 1 and 3 cm right of the plan at step 2
     errors = tracking_errors(hand, np.zeros((2, 3, 3)), {"end": 2})
     assert errors == {"end": [2.0, 0.0, 0.0]}
+
+
+def test_the_tracking_picture_draws_each_result_and_refuses_what_it_cannot_draw(tmp_path):
+    """scripts/plan_tracking_picture.py: one panel per probe result, centred on the task's object; an existing
+    picture is not overwritten, and a result without its mean paths is refused."""
+    import json
+
+    from PIL import Image
+
+    import scripts.plan_tracking_picture as tracking_picture
+    from scripts.plan_tracking_picture import main as picture
+    from scripts.plan_tracking_picture import object_xy
+
+    assert object_xy("push_cup_forward", 4) == (0.06, 0.33)
+    np.testing.assert_allclose(object_xy("turn_faucet_right", 1), (-0.22, 0.28))  # the lever's tip
+    path = np.linspace([0.0, 0.2, 0.1], [0.06, 0.33, 0.05], 2 * L).tolist()
+    row = {"success": 0.5, "hand_path_mean": path, "plan_path_mean": path}
+    result = {"task": "push_cup_forward", "variant": 4, "k": 60, "value_aggregate": "mean",
+              "steps": {"reach end": L}, "conditions": {"oracle_1": row, "oracle_k": row}}  # fmt: skip
+    runs = [tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"]
+    for run in runs:
+        run.write_text(json.dumps(result))
+    out = tmp_path / "tracking.png"
+    picture([str(out), *map(str, runs)])
+    panel, margin = tracking_picture.PANEL, tracking_picture.MARGIN
+    assert Image.open(out).size == (
+        2 * (panel + margin) + margin,
+        2 * (panel + 2 * margin) + 2 * margin,
+    )  # 2 x 2
+    with pytest.raises(SystemExit, match="exists"):
+        picture([str(out), str(runs[0])])
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps({**result, "conditions": {"oracle_k": {"success": 0.5}}}))
+    with pytest.raises(SystemExit, match="mean paths"):
+        picture([str(tmp_path / "other.png"), str(bare)])
