@@ -21,7 +21,7 @@ from PIL import Image, ImageDraw
 
 PANEL = 320  # pixels per panel side
 MARGIN = 28
-VIEW = 0.30  # metres across a panel, centred on the object
+VIEW = 0.36  # metres across a panel, centred on the object
 COLOURS = {  # (plan, hand) per condition
     "oracle_1": ((150, 150, 150), (90, 90, 90)),
     "oracle_k": ((220, 30, 30), (30, 80, 220)),
@@ -41,15 +41,16 @@ def object_xy(task: str, variant: int) -> tuple[float, float]:
     return spec.drawer_xy
 
 
-def draw_panel(draw: ImageDraw.ImageDraw, result: dict, left: int, top: int, title: str) -> None:
+def draw_panel(result: dict) -> Image.Image:
+    """One PANEL x PANEL picture of ``result``, centred on its object (what leaves the panel is cut off)."""
     centre = np.asarray(object_xy(result["task"], result["variant"]))
+    panel = Image.new("RGB", (PANEL, PANEL), "white")
+    draw = ImageDraw.Draw(panel)
 
     def to_pixel(xy: np.ndarray) -> list[tuple[float, float]]:
         u = (xy[:, :2] - centre) / VIEW + 0.5  # (N, 2) in [0, 1] across the panel
-        return [(left + a * PANEL, top + (1 - b) * PANEL) for a, b in u]  # y away from the robot: up
+        return [(a * PANEL, (1 - b) * PANEL) for a, b in u]  # y away from the robot: up
 
-    draw.rectangle([left, top, left + PANEL, top + PANEL], outline="black")
-    draw.text((left, top - 22), title, fill="black")
     (ox, oy), r = to_pixel(centre[None])[0], 0.03 / VIEW * PANEL
     draw.ellipse([ox - r, oy - r, ox + r, oy + r], outline=(0, 140, 0), width=2)
     reach = int(result["steps"]["reach end"])
@@ -63,7 +64,9 @@ def draw_panel(draw: ImageDraw.ImageDraw, result: dict, left: int, top: int, tit
             (px, py) = to_pixel(path[reach : reach + 1])[0]
             draw.ellipse([px - 3, py - 3, px + 3, py + 3], fill=colour)
         lines.append(f"{condition}: {100 * row['success']:.0f}%")
-    draw.text((left + 4, top + PANEL - 16), "; ".join(lines), fill="black")
+    draw.text((4, PANEL - 16), "; ".join(lines), fill="black")
+    draw.rectangle([0, 0, PANEL - 1, PANEL - 1], outline="black")
+    return panel
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -97,7 +100,8 @@ def main(argv: list[str] | None = None) -> None:
         left = MARGIN + (i % columns) * (PANEL + MARGIN)
         top = 2 * MARGIN + (i // columns) * (PANEL + 2 * MARGIN)
         title = f"{path.stem}: {result['task']}, v{result['variant']}, {result['value_aggregate']} of {result['k']}"
-        draw_panel(draw, result, left, top, title[:60])
+        draw.text((left, top - 22), title[:60], fill="black")
+        canvas.paste(draw_panel(result), (left, top))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     canvas.save(args.out)
     print(f"wrote {args.out} ({len(results)} panels)")
