@@ -39,43 +39,25 @@ PROBED_AGGREGATES = ("mean", "median", "trimmed_mean")  # the ones that commute 
 
 def window_frames(windows: Path) -> dict[int, np.ndarray]:
     """window index -> (2L, 3) the hand's x, y, z of its ``observation.segment_state`` (the plan it conditions on)."""
-    import pandas as pd
+    from scripts.positive_plan_spread import window_states
 
-    from dataset_builders.build_segment_windows import SEGMENT_STATE
-    from scripts.positive_plan_spread import segment_plans
-
-    segment_plans(windows)  # refuses a play library with the builder named
-    table = pd.concat(
-        pd.read_parquet(f, columns=["episode_index", SEGMENT_STATE])
-        for f in sorted(windows.glob("data/*/*.parquet"))
-    )
-    return {
-        int(e): np.stack(r.values)[:, :3].astype(np.float64)
-        for e, r in table.groupby("episode_index")[SEGMENT_STATE]
-    }
+    return {e: frames[:, :3].astype(np.float64) for e, frames in window_states(windows).items()}
 
 
 def aggregate_plan(plans: np.ndarray, how: str, median_dims: tuple[int, ...] | None) -> np.ndarray:
-    """(k, 2L, 3) plans -> (2L, 3) by ``how``, as ``episode_values.aggregate_values`` combines values (the median
-    for the dimensions ``median_dims`` only, the mean for the others)."""
-    from lerobot_vip.episode_values import trimmed_mean
+    """(k, 2L, 3) plans -> (2L, 3) by ``how`` through ``episode_values.aggregate_values`` itself, on the raw
+    numbers (x, y, z per frame; the median for the dimensions ``median_dims`` among them, the mean for the others)."""
+    from lerobot_vip.episode_values import aggregate_values
 
-    if how == "mean":
-        return plans.mean(0)
-    if how == "trimmed_mean":
-        return trimmed_mean(torch.as_tensor(plans).flatten(1)).reshape(plans.shape[1:]).numpy()
-    if how == "median":
-        out = plans.mean(0)
-        dims = (
-            list(range(plans.shape[2]))
-            if median_dims is None
-            else [d for d in median_dims if d < plans.shape[2]]
+    if how not in PROBED_AGGREGATES:
+        raise ValueError(
+            f"plan_tracking_probe compares plans aggregated by one of {PROBED_AGGREGATES}, not {how!r}."
         )
-        out[:, dims] = np.median(plans[:, :, dims], axis=0)
-        return out
-    raise ValueError(
-        f"plan_tracking_probe compares plans aggregated by one of {PROBED_AGGREGATES}, not {how!r}."
-    )
+    k, frames, numbers = plans.shape
+    dims = None if median_dims is None else tuple(d for d in median_dims if d < numbers)
+    value = aggregate_values(torch.as_tensor(plans.reshape(k, -1)), torch.empty(k, 0), torch.arange(k), how,
+                             median_dims=dims, frame_dim=numbers)  # fmt: skip
+    return value.numpy().reshape(frames, numbers)
 
 
 def tracking_errors(hand: np.ndarray, plans: np.ndarray, steps: dict[str, int]) -> dict[str, list[float]]:

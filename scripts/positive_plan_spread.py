@@ -24,6 +24,12 @@ from dataset_builders.build_segment_windows import SEGMENT_STATE
 
 def segment_plans(windows: Path) -> dict[int, np.ndarray]:
     """window index -> (L, S) its segment's plan (the frames after the reach) of ``observation.segment_state``."""
+    return {episode: frames[len(frames) // 2 :] for episode, frames in window_states(windows).items()}
+
+
+def window_states(windows: Path) -> dict[int, np.ndarray]:
+    """window index -> (2L, S) its whole ``observation.segment_state``: the reach (the segment's start held), then
+    the segment. A folder that is not a segment-window library is refused with the builder named."""
     import pandas as pd
 
     files = sorted(windows.glob("data/*/*.parquet"))
@@ -37,11 +43,7 @@ def segment_plans(windows: Path) -> dict[int, np.ndarray]:
             "python -m dataset_builders.build_segment_windows --play PLAY --out WINDOWS."
         )
     table = pd.concat([pd.read_parquet(f, columns=["episode_index", SEGMENT_STATE]) for f in files])
-    plans = {}
-    for episode, rows in table.groupby("episode_index")[SEGMENT_STATE]:
-        frames = np.stack(rows.values)  # (2L, S): the reach (the segment's start held), then the segment
-        plans[int(episode)] = frames[len(frames) // 2 :]
-    return plans
+    return {int(e): np.stack(rows.values) for e, rows in table.groupby("episode_index")[SEGMENT_STATE]}
 
 
 def main(argv: list[str] | None = None) -> None:
