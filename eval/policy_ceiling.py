@@ -178,6 +178,25 @@ def scene_nearest_rows(first_frame: np.ndarray, candidate_frames: np.ndarray, ca
     return candidates[np.argsort(distance, kind="stable")[:m]]
 
 
+def attach_value_statistics(library, config, dataset: Path) -> None:
+    """A checkpoint saved before its library kept the values' standardisation: recompute it from the training
+    dataset (the values ``config`` reads), refused by the library unless they are the values it holds."""
+    from lerobot_vip.episode_values import episode_values_from_dataset_root
+
+    episodes, raw = episode_values_from_dataset_root(
+        dataset,
+        config.value_representation,
+        config.value_points,
+        config.value_key,
+        tuple(config.occupancy_grid),
+    )
+    if not torch.equal(episodes.long(), library.episode_index):
+        raise ValueError(
+            f"The dataset '{dataset}' holds other episodes than the checkpoint's library: pass its training dataset."
+        )
+    library.attach_value_statistics(raw, where=f"'{dataset}'")
+
+
 def evaluate_checkpoint(
     checkpoint: Path,
     dataset: Path,
@@ -194,6 +213,7 @@ def evaluate_checkpoint(
     action_repeat: int | None = None,
     hold_after_plan: bool | None = None,
     value_median_dims: tuple[int, ...] | None = None,
+    value_runup: float | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
@@ -213,9 +233,14 @@ def evaluate_checkpoint(
             ("action_repeat", action_repeat),
             ("hold_after_plan", hold_after_plan),
             ("value_median_dims", None if value_median_dims is None else tuple(value_median_dims)),
+            ("value_runup", value_runup),
         )
         if v is not None
     }
+    if value_runup is not None and not value_runup >= 0:
+        raise ValueError(
+            f"eval.policy_ceiling --value-runup must be >= 0 (metres; 0 = off), got {value_runup}."
+        )
     saved = SavedPolicy(checkpoint, overrides)
     config, retrieval = saved.config, saved.retrieval
     if retrieval is None:
@@ -224,6 +249,8 @@ def evaluate_checkpoint(
         )
     library = retrieval.library
     successes = library_outcomes(dataset, library.episode_index)
+    if config.value_runup and library.value_mean is None:
+        attach_value_statistics(library, config, dataset)
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
     rng = np.random.default_rng(draw_seed)
 
@@ -277,6 +304,7 @@ def evaluate_checkpoint(
                     "time_input": config.time_input,
                     "action_repeat": config.action_repeat,
                     "hold_after_plan": config.hold_after_plan,
+                    "value_runup": config.value_runup if config.design == "key_value" else None,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
                     "eval_seeds": f"{seed}..{seed + episodes - 1}",
@@ -387,6 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="override: the state dimensions that take the median under --value-aggregate median, the rest the "
         "mean (ViPConfig.value_median_dims; default 0 1 2; 0 1 2 3 = every number)",
     )
+    p.add_argument(
+        "--value-runup",
+        type=float,
+        default=None,
+        help="override: the aggregated plan's start moved this far back along its direction (metres; "
+        "ViPConfig.value_runup; inference only)",
+    )
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -417,7 +452,7 @@ def main(argv: list[str] | None = None) -> None:
             evaluate_checkpoint(ckpt, ds, variant, tuple(args.tasks), conditions, args.episodes, args.draws,
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
                                 value_guidance=args.value_guidance, action_repeat=args.action_repeat,
-                                hold_after_plan=args.hold_after_plan,
+                                hold_after_plan=args.hold_after_plan, value_runup=args.value_runup,
                                 value_median_dims=args.value_median_dims)
         )  # fmt: skip
         sep = runs[-1]["separability"]

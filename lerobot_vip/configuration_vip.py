@@ -147,6 +147,12 @@ class ViPConfig(PreTrainedConfig):
             retrieved mean is about p positives + (1 - p) library, so g > 1 lets a partly right retrieval act like a
             right one, and amplifies the k values' noise (docs/policy_ceiling.md, "Value guidance against partial
             precision"). 1 (default) = the aggregate itself.
+        value_runup: d, inference only (key/value design, a trajectory value in the state's units): the aggregated
+            plan's start moved d back along its own direction on ``value_runup_dims``, its end kept
+            (``episode_values.run_up_plan``). The plans of k positives start where the object was met, so a
+            policy that follows the aggregate ends its reach on the object instead of before it; TableTop: metres.
+            0 (default) = off (docs/policy_ceiling.md, "A run-up before the plan").
+        value_runup_dims: the state dimensions value_runup moves the plan on; default (0, 1), the hand's x, y.
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
         value_smoothing: training on means of values (key/value design): the probability that a training
@@ -234,6 +240,8 @@ class ViPConfig(PreTrainedConfig):
     value_aggregate: str = "mean"
     value_guidance: float = 1.0
     value_median_dims: tuple[int, ...] = (0, 1, 2)
+    value_runup: float = 0.0
+    value_runup_dims: tuple[int, ...] = (0, 1)
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -314,6 +322,22 @@ class ViPConfig(PreTrainedConfig):
                 raise ValueError(
                     f"ViPConfig.{name} must be a probability in [0, 1], got {getattr(self, name)}."
                 )
+        if not self.value_runup >= 0:
+            raise ValueError(
+                f"ViPConfig.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
+            )
+        if self.value_runup and (
+            self.design != "key_value"
+            or self.value_representation != "trajectory"
+            or self.value_aggregate == "code_mean"
+            or not self.value_runup_dims
+        ):
+            raise ValueError(
+                "ViPConfig.value_runup moves an aggregated plan: it needs design='key_value', "
+                "value_representation='trajectory', an aggregate other than 'code_mean' and value_runup_dims "
+                f"(got design={self.design!r}, value_representation={self.value_representation!r}, "
+                f"value_aggregate={self.value_aggregate!r}, value_runup_dims={list(self.value_runup_dims)})."
+            )
         if self.value_points < 2 or self.value_dim < 1:
             raise ValueError(
                 f"ViPConfig.value_points must be >= 2 and value_dim >= 1, got {self.value_points} and {self.value_dim}."
@@ -457,6 +481,16 @@ class ViPConfig(PreTrainedConfig):
                 f"ViPConfig.value_median_dims={list(self.value_median_dims)} names dimensions outside the "
                 f"{self.value_frame_dim} numbers per point of '{self.value_key}'; give indices in "
                 f"[0, {self.value_frame_dim}) (TableTop: 0, 1, 2 = the hand's x, y, z)."
+            )
+        if (
+            self.value_runup
+            and self.value_frame_dim
+            and not all(0 <= d < self.value_frame_dim for d in self.value_runup_dims)
+        ):
+            raise ValueError(
+                f"ViPConfig.value_runup_dims={list(self.value_runup_dims)} names dimensions outside the "
+                f"{self.value_frame_dim} numbers per point of '{self.value_key}'; give indices in "
+                f"[0, {self.value_frame_dim}) (TableTop: 0, 1 = the hand's x, y)."
             )
         if self.plan_lookahead and not missing and OBS_STATE in features:
             state_size = int(features[OBS_STATE].shape[-1])

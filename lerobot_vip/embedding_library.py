@@ -81,6 +81,9 @@ class EmbeddingLibrary:
             entries, FAISS IVF above), "faiss_flat", "faiss_ivf", "faiss_ivf_sq8" (``knn_index.py``), or an
             already built :class:`FaissIndex` (a loaded checkpoint's; checked against these keys).
         index_k: the k an IVF index is calibrated for (default 1% of N).
+        value_mean, value_std: optional (V,) the standardisation of ``values`` (raw = values * std + mean), which
+            ``conditioning`` needs to reshape a plan in its own units (``value_runup``); a checkpoint saved before
+            they were kept gets them from its dataset (``attach_value_statistics``).
     """
 
     def __init__(
@@ -91,6 +94,8 @@ class EmbeddingLibrary:
         values: torch.Tensor | None = None,
         index: str | FaissIndex = "exact",
         index_k: int | None = None,
+        value_mean: torch.Tensor | None = None,
+        value_std: torch.Tensor | None = None,
     ):
         if embeddings.ndim != 2 or embeddings.shape[0] == 0:
             raise ValueError(
@@ -109,6 +114,10 @@ class EmbeddingLibrary:
                 f"{tuple(values.shape)}."
             )
         self.values = None if values is None else values.float().contiguous()  # (N, V)
+        self.value_mean: torch.Tensor | None = None  # (V,), see attach_value_statistics
+        self.value_std: torch.Tensor | None = None
+        if value_mean is not None or value_std is not None:
+            self._set_value_statistics(value_mean, value_std)
         self._row_of_episode: dict[int, int] | None = None  # dataset episode -> row, for rows_of_episodes
         # Search keys: a unit-norm copy for cosine, computed once. A library with an index keeps no copy (the
         # index holds the keys; the rare exact fallback normalises chunk by chunk): 512 B less per entry at D = 128.
@@ -258,7 +267,45 @@ class EmbeddingLibrary:
 
     def with_similarity(self, similarity: str) -> EmbeddingLibrary:
         """The same entries searched with another similarity (an index of the same kind is rebuilt for it)."""
-        return EmbeddingLibrary(self.embeddings, self.episode_index, similarity, self.values, self.index_kind)
+        return EmbeddingLibrary(
+            self.embeddings,
+            self.episode_index,
+            similarity,
+            self.values,
+            self.index_kind,
+            value_mean=self.value_mean,
+            value_std=self.value_std,
+        )
+
+    def _set_value_statistics(self, mean: torch.Tensor | None, std: torch.Tensor | None) -> None:
+        size = None if self.values is None else self.values.shape[1]
+        if mean is None or std is None or size is None or mean.shape != (size,) or std.shape != (size,):
+            raise ValueError(
+                "The library's value statistics must be a mean and a std of one number per value dimension "
+                f"({size}), for a library with values; got {None if mean is None else tuple(mean.shape)} and "
+                f"{None if std is None else tuple(std.shape)}."
+            )
+        self.value_mean, self.value_std = mean.float().contiguous(), std.float().contiguous()
+
+    def attach_value_statistics(self, raw_values: torch.Tensor, where: str = "the dataset") -> None:
+        """Keep the standardisation of this library's values, recomputed from its raw values (N, V) in row order
+        (``episode_values.episode_values_from_dataset_root`` on the training dataset): for a checkpoint saved
+        before the statistics were kept. Refused if the raw values do not standardise to this library's values
+        (another dataset, or another ``value_points`` / ``value_key``)."""
+        from lerobot_vip.episode_values import standardise
+
+        if self.values is None:
+            raise ValueError("attach_value_statistics needs a library with values (the key/value design).")
+        standardised, mean, std = standardise(raw_values.float())
+        if standardised.shape != self.values.shape or not torch.allclose(
+            standardised, self.values, atol=1e-4
+        ):
+            raise ValueError(
+                f"The values read from {where} ({tuple(raw_values.shape)}) are not the ones this library holds "
+                f"({tuple(self.values.shape)}): pass the checkpoint's own training dataset (and its value_points / "
+                "value_key)."
+            )
+        self._set_value_statistics(mean, std)
 
     def rows_of_episodes(self, episodes: torch.Tensor) -> torch.Tensor:
         """Library rows of dataset episode indices: (B,) -> (B,); an episode not in the library is an error."""
@@ -283,19 +330,47 @@ class EmbeddingLibrary:
         value_guidance: float = 1.0,
         median_dims: tuple[int, ...] | None = None,
         frame_dim: int = 0,
+        value_runup: float = 0.0,
+        runup_dims: tuple[int, ...] = (0, 1),
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """What retrieval of ``rows`` (k,) hands the policy: the mean embedding (D,) (the paper's e^r) and, for a
         key/value library, the aggregated value (V,) (``episode_values.aggregate_values``, guided by
-        ``value_guidance``; ``median_dims`` / ``frame_dim`` for "median"); else None."""
+        ``value_guidance``; ``median_dims`` / ``frame_dim`` for "median"); else None. ``value_runup`` d > 0
+        then moves the aggregated plan's start d back along its direction (``episode_values.run_up_plan`` on
+        ``runup_dims``, in the value's own units: the plan is un-standardised, reshaped to (P, ``frame_dim``),
+        moved and standardised again)."""
         rows = torch.as_tensor(rows, dtype=torch.long).reshape(-1)
         embedding = self.embeddings.index_select(0, rows).mean(0)
         if self.values is None:
             return embedding, None
         from lerobot_vip.episode_values import aggregate_values
 
-        return embedding, aggregate_values(
+        value = aggregate_values(
             self.values, self._search_keys(), rows, value_aggregate, value_guidance, median_dims, frame_dim
         )
+        if value_runup:
+            value = self._run_up(value, value_runup, runup_dims, frame_dim)
+        return embedding, value
+
+    def _run_up(
+        self, value: torch.Tensor, distance: float, dims: tuple[int, ...], frame_dim: int
+    ) -> torch.Tensor:
+        from lerobot_vip.episode_values import run_up_plan
+
+        if self.value_mean is None:
+            raise ValueError(
+                "value_runup needs the library's value statistics, which this checkpoint's preprocessor does not "
+                "hold (saved before they were kept): evaluate it with eval.policy_ceiling, which reads them from "
+                "the training dataset (--dataset), or retrain it."
+            )
+        if frame_dim <= 0 or value.shape[-1] != self.value_mean.shape[0] or value.shape[-1] % frame_dim:
+            raise ValueError(
+                f"value_runup reshapes a trajectory value of points x {frame_dim} state numbers; this value has "
+                f"{value.shape[-1]} numbers (value_aggregate='code_mean' and non-trajectory values have no plan)."
+            )
+        raw = (value * self.value_std + self.value_mean).reshape(-1, frame_dim)  # (P, S) in the state's units
+        moved = run_up_plan(raw, distance, tuple(dims)).reshape(-1)
+        return (moved - self.value_mean) / self.value_std
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:
         q = torch.as_tensor(query, dtype=torch.float32)

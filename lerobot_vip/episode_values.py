@@ -42,6 +42,12 @@ At inference the prompt retrieves the top-k episodes by key; the values of those
 
 ``--policy.value_guidance=g`` (inference only) then moves the aggregate away from the library's mean value mu:
 mu + g (aggregate - mu) (``guide_value``), as classifier-free guidance does in conditioning space.
+
+``--policy.value_runup=d`` (inference only, a trajectory value in metres) finally moves the aggregated plan's
+start d back along its own direction (``run_up_plan``): the k plans of a task start where the object was met (a
+play segment that turned the faucet mostly began at the lever), so a policy that follows the aggregate ends its
+reach on the object, not before it, and pushes it too little or from the wrong side; with the run-up the reach
+ends short of it and the push passes through it.
 """
 
 from __future__ import annotations
@@ -376,6 +382,37 @@ def trimmed_mean(chosen: torch.Tensor, cut: float = 0.25) -> torch.Tensor:
     drop = int(k * cut)
     ordered = chosen.sort(dim=0).values  # (k, V), each number sorted on its own
     return ordered[drop : k - drop].mean(0)
+
+
+RUN_UP_MIN_LENGTH = 0.01  # metres: a plan that moves less has no direction to run up along; left as it is
+
+
+def run_up_plan(plan: torch.Tensor, distance: float, dims: tuple[int, ...] = (0, 1)) -> torch.Tensor:
+    """The plan with its start moved ``distance`` back along its own direction, its end kept: (P, S) -> (P, S).
+
+    On the dimensions ``dims`` (TableTop: the hand's x, y, in metres) with p_0 the plan's first point, p_{P-1} its
+    last, u = (p_{P-1} - p_0) / L the unit direction and phi_j = clip(<p_j - p_0, u> / L, 0, 1) each point's
+    progress along it, every point moves by -distance * u * (1 - phi_j): the start (and a segment window's reach,
+    which holds it) by the whole distance, the end not at all, the points between in proportion, so the plan
+    stays the path it was, stretched backwards by ``distance``. A plan shorter than ``RUN_UP_MIN_LENGTH`` is
+    returned unchanged (a copy). Other dimensions (z, the gripper) are untouched."""
+    if plan.ndim != 2 or not all(0 <= d < plan.shape[1] for d in dims):
+        raise ValueError(
+            f"run_up_plan needs a (points, state) plan and dims inside its {plan.shape[-1]} state numbers; got shape "
+            f"{tuple(plan.shape)} and dims {list(dims)}."
+        )
+    out = plan.clone()
+    index = torch.as_tensor(list(dims), dtype=torch.long)
+    position = plan[:, index].double()  # (P, d)
+    travel = position[-1] - position[0]
+    length = float(torch.linalg.vector_norm(travel))
+    if length < RUN_UP_MIN_LENGTH:
+        return out
+    direction = travel / length  # (d,)
+    progress = (((position - position[0]) @ direction) / length).clamp(0.0, 1.0)  # (P,) phi_j
+    moved = position - distance * direction[None] * (1.0 - progress)[:, None]
+    out[:, index] = moved.to(plan.dtype)
+    return out
 
 
 def guide_value(value: torch.Tensor, library_mean: torch.Tensor, guidance: float) -> torch.Tensor:

@@ -71,6 +71,8 @@ RETRIEVAL_SETTINGS = (
     "value_guidance",
     "value_median_dims",
     "value_frame_dim",
+    "value_runup",
+    "value_runup_dims",
 )
 
 
@@ -78,6 +80,11 @@ def _median_dims(settings: dict[str, Any]) -> tuple[int, ...] | None:
     """The settings' value_median_dims as a tuple (a saved step or a CLI override may give a list), or None."""
     dims = settings["value_median_dims"]
     return None if dims is None else tuple(dims)
+
+
+def _runup(settings: dict[str, Any]) -> tuple[float, tuple[int, ...]]:
+    """The settings' run-up distance and dimensions (a step saved before they existed has neither: 0, (0, 1))."""
+    return float(settings.get("value_runup") or 0.0), tuple(settings.get("value_runup_dims") or (0, 1))
 
 
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
@@ -135,6 +142,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
             every number.
         value_guidance: g, the aggregated value moved away from the library's mean value mu, mu + g (value - mu)
             (``episode_values.guide_value``; 1 = the aggregate itself), key/value design only.
+        value_runup, value_runup_dims: d (the value's units, metres in TableTop) and the dimensions it acts on:
+            the aggregated plan's start moved d back along its own direction (``episode_values.run_up_plan``;
+            0 = off), needing the library's value statistics (saved with the library since they were kept).
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced
@@ -160,6 +170,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
     # None / 0 (every number's median) is also what a step saved before these settings existed loads with
     value_median_dims: tuple[int, ...] | None = None
     value_frame_dim: int = 0
+    value_runup: float = 0.0
+    value_runup_dims: tuple[int, ...] = (0, 1)
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -194,6 +206,10 @@ class ViPPromptRetrievalStep(ProcessorStep):
                 f"ViPPromptRetrievalStep.value_aggregate={self.value_aggregate!r}: choose one of {VALUE_AGGREGATES}."
             )
         check_value_guidance(self.value_guidance, "ViPPromptRetrievalStep")
+        if not self.value_runup >= 0:
+            raise ValueError(
+                f"ViPPromptRetrievalStep.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
+            )
         if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_smoothing_space={self.value_smoothing_space!r}: choose one of "
@@ -253,6 +269,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             s["value_aggregate"],
             s["value_guidance"],
             _median_dims(s),
+            _runup(s),
             s["dvd_path"],
         )
         if key not in self._cache:
@@ -301,8 +318,15 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
+        runup, runup_dims = _runup(s)
         embedding, value = library.conditioning(
-            rows, s["value_aggregate"], s["value_guidance"], _median_dims(s), int(s["value_frame_dim"] or 0)
+            rows,
+            s["value_aggregate"],
+            s["value_guidance"],
+            _median_dims(s),
+            int(s["value_frame_dim"] or 0),
+            runup,
+            runup_dims,
         )
         if self.design == "key_value":
             if value is None:
@@ -381,6 +405,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "value_guidance": self.value_guidance,
             "value_median_dims": None if self.value_median_dims is None else list(self.value_median_dims),
             "value_frame_dim": self.value_frame_dim,
+            "value_runup": self.value_runup,
+            "value_runup_dims": list(self.value_runup_dims),
             "knn_smoothing": self.knn_smoothing,
             "value_smoothing": self.value_smoothing,
             "value_smoothing_space": self.value_smoothing_space,
@@ -395,6 +421,9 @@ class ViPPromptRetrievalStep(ProcessorStep):
         }
         if self.library.values is not None:
             state["library_values"] = self.library.values
+        if self.library.value_mean is not None:
+            state["library_value_mean"] = self.library.value_mean
+            state["library_value_std"] = self.library.value_std
         if self.library.index is not None:
             state.update(self.library.index.to_state())
         if self.dvd_features is not None:
@@ -417,6 +446,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
             values=state.get("library_values"),
             index=saved_index or self.index,
             index_k=KnnK.parse(self.knn_k).resolve(len(state["library_embeddings"])),
+            value_mean=state.get("library_value_mean"),
+            value_std=state.get("library_value_std"),
         )
         self._check_library_dim(library)
         self.library = library
@@ -618,9 +649,20 @@ def build_library_from_dataset_meta(
                 f"The dataset at '{dataset_meta.root}' has embeddings for episodes that differ from its state "
                 "columns'; re-embed it (python -m dataset_builders.embed_dataset)."
             )
-        standardised, _, _ = standardise(values)
+        standardised, value_mean, value_std = standardise(values)
+    else:
+        value_mean = value_std = None
     k = KnnK.parse(knn_k).resolve(len(library))
-    return EmbeddingLibrary(library.embeddings, library.episode_index, similarity, standardised, index, k)
+    return EmbeddingLibrary(
+        library.embeddings,
+        library.episode_index,
+        similarity,
+        standardised,
+        index,
+        k,
+        value_mean=value_mean,
+        value_std=value_std,
+    )
 
 
 def library_encoder_fingerprint(dataset_meta: Any, encoder_path: str | None) -> str | None:
@@ -692,6 +734,8 @@ def make_vip_pre_post_processors(
         value_guidance=config.value_guidance,
         value_median_dims=tuple(config.value_median_dims),
         value_frame_dim=config.value_frame_dim,
+        value_runup=config.value_runup,
+        value_runup_dims=tuple(config.value_runup_dims),
         knn_smoothing=config.knn_smoothing,
         value_smoothing=config.value_smoothing,
         value_smoothing_space=config.value_smoothing_space,

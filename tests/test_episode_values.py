@@ -13,6 +13,7 @@ from lerobot_vip.episode_values import (
     mode_rows,
     occupancy_flow,
     resample_trajectory,
+    run_up_plan,
     standardise,
 )
 
@@ -177,6 +178,54 @@ def test_library_hands_over_mean_key_and_aggregated_value():
     assert EmbeddingLibrary(embeddings).conditioning(torch.tensor([0]))[1] is None  # the paper's library
     with pytest.raises(ValueError, match="one row per embedding"):
         EmbeddingLibrary(embeddings, values=torch.zeros(2, 1))
+
+
+def test_the_run_up_moves_the_plans_start_back_along_its_direction_and_keeps_its_end():
+    """A window's plan: the start held over the reach (points 0-2), then a straight push of 0.2 m along x."""
+    xs = [0.0, 0.0, 0.0, 0.05, 0.1, 0.15, 0.2]
+    plan = torch.tensor([[x, 0.3, 0.05, -1.0] for x in xs])  # (7, 4): x, y, z, gripper
+    moved = run_up_plan(plan, 0.05, dims=(0, 1))
+    torch.testing.assert_close(moved[:3, 0], torch.full((3,), -0.05))  # the start (and the reach) 5 cm back
+    torch.testing.assert_close(moved[-1], plan[-1])  # the end kept
+    # the points between move in proportion to what is left of the plan: the push is now 0.25 m, uniform
+    torch.testing.assert_close(moved[3:, 0], torch.tensor([0.0125, 0.075, 0.1375, 0.2]))
+    torch.testing.assert_close(
+        moved[:, 1:], plan[:, 1:]
+    )  # y (no travel along it), z and the gripper untouched
+    # along a diagonal the start moves back along the diagonal
+    diagonal = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.3, 0.4, 0.0, 1.0]])
+    torch.testing.assert_close(run_up_plan(diagonal, 0.1)[0, :2], torch.tensor([-0.06, -0.08]))
+    # a plan that does not move has no direction: unchanged; bad dims are refused
+    still = torch.zeros(5, 4)
+    assert torch.equal(run_up_plan(still, 0.05), still)
+    with pytest.raises(ValueError, match="dims inside its 4 state numbers"):
+        run_up_plan(plan, 0.05, dims=(4,))
+
+
+def test_the_library_runs_up_the_aggregated_plan_in_its_own_units():
+    """value_runup through EmbeddingLibrary.conditioning: the standardised aggregate is un-standardised with the
+    library's statistics, moved, standardised again; a library without the statistics refuses, and attaching
+    them from other values is refused."""
+    raw = torch.tensor(
+        [[[0.0, 0.3], [0.0, 0.3], [0.2, 0.3]], [[0.02, 0.32], [0.02, 0.32], [0.22, 0.30]]]
+    ).reshape(2, -1)  # two plans, 3 points x (x, y)
+    values, mean, std = standardise(raw)
+    library = EmbeddingLibrary(torch.eye(2), values=values, value_mean=mean, value_std=std)
+    rows = torch.tensor([0, 1])
+    _, plain = library.conditioning(rows, "mean", frame_dim=2)
+    _, moved = library.conditioning(rows, "mean", frame_dim=2, value_runup=0.05)
+    expected = run_up_plan((plain * std + mean).reshape(3, 2), 0.05).reshape(-1)
+    torch.testing.assert_close(moved * std + mean, expected, atol=1e-5, rtol=0)
+    assert float((moved * std + mean)[0]) < float((plain * std + mean)[0]) - 0.04  # the start went back in x
+    bare = EmbeddingLibrary(torch.eye(2), values=values)
+    with pytest.raises(ValueError, match="value statistics.*eval.policy_ceiling"):
+        bare.conditioning(rows, "mean", frame_dim=2, value_runup=0.05)
+    with pytest.raises(ValueError, match="are not the ones this library holds"):
+        bare.attach_value_statistics(raw.flip(0))  # the rows of another order
+    bare.attach_value_statistics(raw)
+    torch.testing.assert_close(bare.conditioning(rows, "mean", frame_dim=2, value_runup=0.05)[1], moved)
+    with pytest.raises(ValueError, match="points x 4 state numbers; this value has 6"):
+        library.conditioning(rows, "mean", frame_dim=4, value_runup=0.05)
 
 
 def test_standardise_gives_zero_mean_unit_std():

@@ -186,6 +186,38 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
     with pytest.raises(ValueError, match="value_guidance must be > 0"):
         evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
                             value_guidance=0.0)  # fmt: skip
+    assert cell["value_runup"] == 0.0
+    runup = evaluate_checkpoint(
+        checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, value_aggregate="median",
+        value_runup=0.05,
+    )  # fmt: skip
+    assert runup["cells"][0]["value_runup"] == 0.05
+    with pytest.raises(ValueError, match="--value-runup must be >= 0"):
+        evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
+                            value_runup=-0.01)  # fmt: skip
+
+
+def test_a_checkpoint_saved_without_value_statistics_gets_them_from_its_dataset(
+    key_value_checkpoint, tmp_path
+):
+    """Checkpoints saved before the library kept its values' standardisation: eval.policy_ceiling recomputes it
+    from the training dataset for --value-runup, and refuses a dataset whose values are not the library's."""
+    from eval.policy_ceiling import attach_value_statistics
+    from eval.rollouts import SavedPolicy
+
+    checkpoint, play = key_value_checkpoint
+    saved = SavedPolicy(checkpoint)
+    library = saved.retrieval.library
+    kept_mean, kept_std = library.value_mean, library.value_std
+    assert kept_mean is not None  # trained with this code: kept in the saved state
+    library.value_mean = library.value_std = None  # as an older checkpoint loads
+    attach_value_statistics(library, saved.config, play)
+    torch.testing.assert_close(library.value_mean, kept_mean)
+    torch.testing.assert_close(library.value_std, kept_std)
+    saved.config.value_points = 3  # values read another way than the library's
+    with pytest.raises(ValueError, match="are not the ones this library holds"):
+        attach_value_statistics(library, saved.config, play)
+    saved.close()
 
 
 def test_a_variant_other_than_the_librarys_is_refused(tabletop_checkpoint):

@@ -406,6 +406,43 @@ def test_the_median_reaches_the_policy_for_the_named_state_dimensions_only(libra
     torch.testing.assert_close(geometric.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], weights @ values[:n])
 
 
+def test_the_run_up_reaches_a_saved_and_reloaded_step_with_the_librarys_statistics(
+    tmp_path, tiny_dataset, encoder_dir, prompt_dir
+):
+    """--policy.value_runup: the pipeline keeps the library's value statistics in the step's saved state, and the
+    reloaded step hands the policy the aggregated plan with its start moved back (episode_values.run_up_plan);
+    bad settings are refused with the setting named."""
+    from lerobot_vip.episode_values import OBS_EPISODE_VALUE, run_up_plan
+
+    config = tiny_dataset_config(tiny_dataset, encoder_dir, prompt_dir, value_runup=0.05)
+    pre, _ = make_vip_pre_post_processors(config, tiny_dataset.meta.stats, dataset_meta=tiny_dataset.meta)
+    pre.save_pretrained(tmp_path / "proc")
+    loaded = PolicyProcessorPipeline.from_pretrained(
+        tmp_path / "proc", config_filename="policy_preprocessor.json"
+    )
+    step = next(s for s in loaded.steps if isinstance(s, ViPPromptRetrievalStep))
+    library = step.library
+    assert library.value_mean is not None and step.value_runup == 0.05
+    rows = torch.arange(2)
+    plain = library.conditioning(rows, "mean", frame_dim=config.value_frame_dim)[1]
+    raw = (plain * library.value_std + library.value_mean).reshape(config.value_points, -1)
+    expected = (run_up_plan(raw, 0.05).reshape(-1) - library.value_mean) / library.value_std
+    torch.testing.assert_close(
+        step.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], expected, atol=1e-4, rtol=0
+    )
+    for bad, match in (
+        (dict(value_runup=-0.01), "value_runup must be >= 0"),
+        (dict(value_runup=0.05, design="paper"), "needs design='key_value'"),
+        (dict(value_runup=0.05, value_aggregate="code_mean"), "an aggregate other than 'code_mean'"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            ViPConfig(**bad)
+    with pytest.raises(ValueError, match=r"value_runup_dims=\[7\] names dimensions outside"):
+        tiny_dataset_config(tiny_dataset, encoder_dir, prompt_dir, value_runup=0.05, value_runup_dims=(7,))
+    with pytest.raises(ValueError, match="value_runup must be >= 0"):
+        make_step(library, encoder_dir, design="key_value", value_runup=-1.0)
+
+
 @pytest.mark.parametrize(("aggregate", "guidance"), [("mean", 1.0), ("medoid", 1.0), ("mean", 2.5)])
 def test_key_value_prompt_retrieves_by_key_and_hands_over_the_values(
     library, encoder_dir, prompt_dir, pixel_encoder, aggregate, guidance
