@@ -25,6 +25,16 @@ Two more modes (``--modes``) ask what the key/value design's value is worth by i
 
 If ``mean_plan`` succeeds far more often than the policy's ViP (Oracle, k), the policy's following is short;
 if not, the aggregate plan itself is.
+
+- ``aggregate_plan``: the same with the checkpoint-side aggregate of k positives' plans, ``--value-aggregate``
+  (``episode_values.aggregate_values`` on the library's standardised plans, the median for x, y, z) and, with
+  ``--value-runup d``, its start moved d back along its direction (``episode_values.run_up_plan``): what a policy
+  that follows its plan faithfully does with what ``--policy.value_aggregate`` / ``--policy.value_runup`` hand
+  it. ``--value-key observation.segment_state`` reads a segment-window library's plans (docs/policy_ceiling.md,
+  "A run-up before the plan").
+
+A plan shorter than the env's episode (a window's 40 frames against 60) is held at its end for the rest, as
+``--policy.hold_after_plan`` does, so the test is read on the episode's last step as in every evaluation.
 """
 
 from __future__ import annotations
@@ -39,7 +49,9 @@ from tqdm import tqdm
 from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
 from eval.provenance import provenance, write_result
 
-MODES = ("open_loop", "keypoints", "plan", "mean_plan")
+MODES = ("open_loop", "keypoints", "plan", "mean_plan", "aggregate_plan")
+# aggregate_plan: aggregates of the standardised plans alone (medoid reads the keys, code_mean encodes each plan)
+PLAN_AGGREGATES = ("mean", "median", "mode", "trimmed_mean", "geometric_median")
 
 
 def load_episode_columns(dataset: Path, columns: list[str]) -> dict[int, dict[str, np.ndarray]]:
@@ -101,20 +113,40 @@ def track_plan(env, plan: np.ndarray, seed: int, steps: int) -> bool:
 
     At step t the mocap target is sent towards the plan's position at time t + 1 (one step ahead: the hand lags
     its target), |action| <= 1 as the policy's; the gripper command is the sign of the plan's gripper there.
+    After ``steps`` (a plan shorter than the env's episode) the hand is held still, the gripper as it was, to
+    the episode's end, where the env reports its test.
     """
     from lerobot_vip.envs.tabletop.tabletop_env import ACTION_SCALE
 
     env.reset(seed=seed)
     times = np.linspace(0.0, steps, len(plan))
     info = {}
-    for t in range(steps):
-        goal = np.array([np.interp(t + 1, times, plan[:, j]) for j in range(3)])
-        grip = 1.0 if np.interp(t + 1, times, plan[:, 3]) >= 0 else -1.0
-        xyz = np.clip((goal - env.target_pos) / ACTION_SCALE, -1.0, 1.0)
+    grip = 1.0
+    for t in range(max(steps, env.episode_length)):
+        if t < steps:
+            goal = np.array([np.interp(t + 1, times, plan[:, j]) for j in range(3)])
+            grip = 1.0 if np.interp(t + 1, times, plan[:, 3]) >= 0 else -1.0
+            xyz = np.clip((goal - env.target_pos) / ACTION_SCALE, -1.0, 1.0)
+        else:
+            xyz = np.zeros(3)
         _, _, terminated, truncated, info = env.step(np.append(xyz, grip))
         if terminated or truncated:
             break
     return bool(info.get("is_success"))
+
+
+def aggregate_plan(chosen: np.ndarray, how: str, runup: float = 0.0) -> np.ndarray:
+    """(k, P, S) raw plans -> (P, S): aggregated as the retrieval step does (standardised over the k, the median
+    for x, y, z; ``episode_values.aggregate_values``), un-standardised, then run up by ``runup`` metres."""
+    import torch
+
+    from lerobot_vip.episode_values import aggregate_values, run_up_plan, standardise
+
+    k, points, size = chosen.shape
+    values, mean, std = standardise(torch.as_tensor(chosen.reshape(k, -1), dtype=torch.float32))
+    value = aggregate_values(values, values, torch.arange(k), how, median_dims=(0, 1, 2), frame_dim=size)
+    plan = (value * std + mean).reshape(points, size)
+    return (run_up_plan(plan, runup) if runup else plan).numpy()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -128,28 +160,49 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--value-points", type=int, default=13, help="frames per plan (the checkpoint's value_points)"
     )
+    p.add_argument(
+        "--value-key",
+        default="observation.state",
+        help="the per-frame feature the plans are read from (a segment-window library: observation.segment_state)",
+    )
+    p.add_argument(
+        "--value-aggregate",
+        choices=PLAN_AGGREGATES,
+        default="median",
+        help="aggregate_plan: how the k combine",
+    )
+    p.add_argument(
+        "--value-runup",
+        type=float,
+        default=0.0,
+        help="aggregate_plan: the start moved this far back (metres)",
+    )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
+    if args.value_runup < 0:
+        sys.exit(f"--value-runup must be >= 0 (metres; 0 = off), got {args.value_runup}.")
 
     from dataset_builders.build_play_dataset import load_episode_outcomes
     from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
-    from lerobot_vip.episode_values import resample_trajectory
+    from lerobot_vip.episode_values import episode_trajectories_from_dataset_root
 
     outcomes = load_episode_outcomes(args.dataset)
     recorded = load_episodes(args.dataset)
+    ids, raw = episode_trajectories_from_dataset_root(args.dataset, args.value_points, args.value_key)
+    all_plans = {int(e): raw[i].numpy().reshape(args.value_points, -1) for i, e in enumerate(ids.tolist())}
     cells = []
     for task in args.tasks:
         all_positives = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]]
         positives = all_positives[: args.episodes]
         if not positives:
             sys.exit(f"No episode of '{args.dataset}' does {task}: nothing to replay.")
-        if "mean_plan" in args.modes and len(all_positives) < args.k:
+        if {"mean_plan", "aggregate_plan"} & set(args.modes) and len(all_positives) < args.k:
             sys.exit(
                 f"'{args.dataset}' has {len(all_positives)} episodes that do {task}, fewer than --k {args.k}."
             )
         plans = {
-            e: resample_trajectory(recorded[e]["state"], args.value_points) for e in all_positives
-        }  # e -> (P, 4), the key/value design's v^r before g_psi
+            e: all_plans[e] for e in all_positives
+        }  # e -> (P, S), the key/value design's v^r before g_psi
         env = TableTopEnv(task=task, variant=outcomes["variant"], obs_type="state")
         steps = len(recorded[positives[0]]["actions"])
         for mode in args.modes:
@@ -162,14 +215,25 @@ def main(argv: list[str] | None = None) -> None:
                     drawn = rng.choice(all_positives, size=args.k, replace=False)
                     mean = np.mean([plans[d] for d in drawn], axis=0)
                     wins.append(track_plan(env, mean, args.seed + i, steps))
+                elif mode == "aggregate_plan":
+                    drawn = rng.choice(all_positives, size=args.k, replace=False)
+                    plan = aggregate_plan(
+                        np.stack([plans[d] for d in drawn]), args.value_aggregate, args.value_runup
+                    )
+                    wins.append(track_plan(env, plan, args.seed + i, steps))
                 else:
                     wins.append(replay(env, recorded[e], args.seed + i, mode))
             rate = float(np.mean(wins))
             se = float(np.sqrt(rate * (1 - rate) / len(wins)))
             cells.append(
                 {"task": task, "mode": mode, "success": rate, "binomial_se": se, "episodes": len(wins)}
-                | ({"k": args.k} if mode == "mean_plan" else {})
-                | ({"value_points": args.value_points} if mode in ("plan", "mean_plan") else {})
+                | ({"k": args.k} if mode in ("mean_plan", "aggregate_plan") else {})
+                | ({"value_points": args.value_points, "value_key": args.value_key} if "plan" in mode else {})
+                | (
+                    {"value_aggregate": args.value_aggregate, "value_runup": args.value_runup}
+                    if mode == "aggregate_plan"
+                    else {}
+                )
             )
             print(
                 f"{task:<18} {mode:<10} {100 * rate:5.1f}% (se {100 * se:.1f}, {len(wins)} positives replayed)"

@@ -63,3 +63,29 @@ def test_tracking_an_episodes_own_plan_brings_the_hand_where_the_episode_went(pl
             reached,
             travelled,
         )  # play: 14-39 cm travelled, <= 3.3 cm off
+
+
+def test_a_short_plan_is_held_to_the_episodes_end_and_aggregates_run_up_as_the_library_does(play):
+    """A segment window's 40-frame plan against the env's 60 steps: tracked, then held still to the last step,
+    where the env reports its test; aggregate_plan is the retrieval step's median (x, y, z; the gripper's mean)
+    then run_up_plan, on raw plans."""
+    import numpy as np
+    import torch
+
+    from eval.replay_ceiling import aggregate_plan, track_plan
+    from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
+    from lerobot_vip.episode_values import resample_trajectory, run_up_plan
+
+    recorded = load_episodes(play)
+    env = TableTopEnv(task="close_drawer", obs_type="state")
+    plan = resample_trajectory(recorded[0]["state"][:40], 13)
+    assert isinstance(track_plan(env, plan, 5, steps=40), bool)
+    assert env._step_count == env.episode_length == 60
+    held = env.ee_pos()
+    np.testing.assert_allclose(held, plan[-1, :3], atol=0.04)  # the hand stayed about where the plan ended
+    plans = np.stack([resample_trajectory(recorded[e]["state"], 13) for e in (0, 1, 2)])  # (3, 13, 4)
+    median = aggregate_plan(plans, "median")
+    np.testing.assert_allclose(median[:, :3], np.median(plans[:, :, :3], axis=0), atol=1e-5)
+    np.testing.assert_allclose(median[:, 3], plans[:, :, 3].mean(0), atol=1e-5)
+    moved = aggregate_plan(plans, "median", runup=0.03)
+    np.testing.assert_allclose(moved, run_up_plan(torch.as_tensor(median), 0.03).numpy(), atol=1e-5)
