@@ -14,7 +14,9 @@ that follows single plans only has them under ``oracle_1`` alone.
 
 The plan compared with is the aggregate of the k windows' raw frames (x, y, z) by the same rule the preprocessor
 applies to their standardised values (mean, median, trimmed mean: each commutes with the per-number standardisation,
-so it is the plan the policy was handed, un-standardised).
+so it is the plan the policy was handed, un-standardised); with ``--value-runup d`` the checkpoint's run-up
+(``--policy.value_runup``) is applied to both, the policy's plan and the one compared with
+(``episode_values.run_up_plan`` on x, y).
 
     PYTHONPATH=. python -m scripts.plan_tracking_probe --checkpoint CKPT/pretrained_model \
         --dataset outputs/segments/win1000p_v4 --variant 4 --task push_cup_forward --k 60 --episodes 30 \
@@ -76,11 +78,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--value-aggregate", choices=PROBED_AGGREGATES, default=None)
     p.add_argument("--hold-after-plan", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--value-runup", type=float, default=None, help="override ViPConfig.value_runup (metres)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
 
     frames = window_frames(args.dataset)
-    overrides = {"value_aggregate": args.value_aggregate, "hold_after_plan": args.hold_after_plan}
+    overrides = {"value_aggregate": args.value_aggregate, "hold_after_plan": args.hold_after_plan,
+                 "value_runup": args.value_runup}  # fmt: skip
     saved = SavedPolicy(args.checkpoint, {n: v for n, v in overrides.items() if v is not None})
     retrieval, config = saved.retrieval, saved.config
     if retrieval is None or config.value_key != "observation.segment_state":
@@ -89,7 +93,14 @@ def main(argv: list[str] | None = None) -> None:
     if config.value_aggregate not in PROBED_AGGREGATES:
         raise SystemExit(f"'{args.checkpoint}' aggregates its plans by {config.value_aggregate!r}; the probe compares "
                          f"the hand with plans aggregated by one of {PROBED_AGGREGATES}: pass --value-aggregate.")  # fmt: skip
+    from eval.policy_ceiling import attach_value_statistics
     from lerobot_vip.embedding_library import KnnK
+    from lerobot_vip.episode_values import run_up_plan
+
+    if (
+        config.value_runup and retrieval.library.value_mean is None
+    ):  # a checkpoint saved before they were kept
+        attach_value_statistics(retrieval.library, config, args.dataset)
 
     episodes = [int(e) for e in retrieval.library.episode_index]
     positives = library_outcomes(args.dataset, retrieval.library.episode_index)[args.task]
@@ -113,6 +124,7 @@ def main(argv: list[str] | None = None) -> None:
 
     tabletop_env.TableTopEnv.step = step
     result = {"task": args.task, "variant": args.variant, "k": k, "value_aggregate": config.value_aggregate,
+              "value_runup": config.value_runup,
               "hold_after_plan": config.hold_after_plan, "episodes": args.episodes, "steps": steps, "conditions": {}}  # fmt: skip
     try:
         for condition, count in (("oracle_1", 1), ("oracle_k", k)):
@@ -131,7 +143,12 @@ def main(argv: list[str] | None = None) -> None:
                     retrieval.conditioning_for_rows(torch.as_tensor(rows)),
                 )
                 chosen = np.stack([frames[episodes[r]] for r in rows])  # (count, 2L, 3)
-                plans.append(aggregate_plan(chosen, config.value_aggregate, tuple(config.value_median_dims)))
+                plan = aggregate_plan(chosen, config.value_aggregate, tuple(config.value_median_dims))
+                if config.value_runup:
+                    plan = run_up_plan(
+                        torch.as_tensor(plan), config.value_runup, tuple(config.value_runup_dims)
+                    ).numpy()
+                plans.append(plan)
             # an episode that ended before the plan did keeps its last position (the hand no longer moves)
             hand = np.stack(
                 [np.concatenate([path, path[-1:].repeat(2 * length, 0)])[: 2 * length] for path in paths]
