@@ -472,26 +472,17 @@ class ViPConfig(PreTrainedConfig):
                 f"(--policy.value_key), but the dataset does not provide {missing} ({sorted(features)})."
             )
         value_size = sum(int(features[k].shape[-1]) for k in self.value_keys if k in features)
-        if (
-            self.value_aggregate in BY_DIMS_AGGREGATES
-            and self.value_frame_dim
-            and not all(0 <= d < self.value_frame_dim for d in self.value_median_dims)
+        # state dimensions named per plan point must exist: the median's, the run-up's (TableTop's hint in brackets)
+        for name, used, hint in (
+            ("value_median_dims", self.value_aggregate in BY_DIMS_AGGREGATES, "0, 1, 2 = the hand's x, y, z"),
+            ("value_runup_dims", bool(self.value_runup), "0, 1 = the hand's x, y"),
         ):
-            raise ValueError(
-                f"ViPConfig.value_median_dims={list(self.value_median_dims)} names dimensions outside the "
-                f"{self.value_frame_dim} numbers per point of '{self.value_key}'; give indices in "
-                f"[0, {self.value_frame_dim}) (TableTop: 0, 1, 2 = the hand's x, y, z)."
-            )
-        if (
-            self.value_runup
-            and self.value_frame_dim
-            and not all(0 <= d < self.value_frame_dim for d in self.value_runup_dims)
-        ):
-            raise ValueError(
-                f"ViPConfig.value_runup_dims={list(self.value_runup_dims)} names dimensions outside the "
-                f"{self.value_frame_dim} numbers per point of '{self.value_key}'; give indices in "
-                f"[0, {self.value_frame_dim}) (TableTop: 0, 1 = the hand's x, y)."
-            )
+            dims = getattr(self, name)
+            if used and self.value_frame_dim and not all(0 <= d < self.value_frame_dim for d in dims):
+                raise ValueError(
+                    f"ViPConfig.{name}={list(dims)} names dimensions outside the {self.value_frame_dim} numbers per "
+                    f"point of '{self.value_key}'; give indices in [0, {self.value_frame_dim}) (TableTop: {hint})."
+                )
         if self.plan_lookahead and not missing and OBS_STATE in features:
             state_size = int(features[OBS_STATE].shape[-1])
             if value_size != state_size:

@@ -439,6 +439,10 @@ def test_the_run_up_reaches_a_saved_and_reloaded_step_with_the_librarys_statisti
             ViPConfig(**bad)
     with pytest.raises(ValueError, match=r"value_runup_dims=\[7\] names dimensions outside"):
         tiny_dataset_config(tiny_dataset, encoder_dir, prompt_dir, value_runup=0.05, value_runup_dims=(7,))
+    with pytest.raises(ValueError, match=r"value_median_dims=\[7\] names dimensions outside the 4 numbers"):
+        tiny_dataset_config(
+            tiny_dataset, encoder_dir, prompt_dir, value_aggregate="median", value_median_dims=(7,)
+        )
     with pytest.raises(ValueError, match="value_runup must be >= 0"):
         make_step(library, encoder_dir, design="key_value", value_runup=-1.0)
 
