@@ -135,15 +135,24 @@ def track_plan(env, plan: np.ndarray, seed: int, steps: int) -> bool:
     return bool(info.get("is_success"))
 
 
-def aggregate_plan(chosen: np.ndarray, how: str, runup: float = 0.0) -> np.ndarray:
-    """(k, P, S) raw plans -> (P, S): aggregated as the retrieval step does (standardised over the k, the median
-    for x, y, z; ``episode_values.aggregate_values``), un-standardised, then run up by ``runup`` metres."""
+def aggregate_plan(
+    chosen: np.ndarray, how: str, runup: float = 0.0, statistics: tuple | None = None
+) -> np.ndarray:
+    """(k, P, S) raw plans -> (P, S): aggregated as the retrieval step does (on plans standardised by the
+    library's ``statistics`` (mean, std), each (P * S,) tensors, or over the k when None: the same for the mean and
+    the median, not for distance-based aggregates; the median for x, y, z; ``episode_values.aggregate_values``),
+    un-standardised, then run up by ``runup`` metres."""
     import torch
 
     from lerobot_vip.episode_values import aggregate_values, run_up_plan, standardise
 
     k, points, size = chosen.shape
-    values, mean, std = standardise(torch.as_tensor(chosen.reshape(k, -1), dtype=torch.float32))
+    flat = torch.as_tensor(chosen.reshape(k, -1), dtype=torch.float32)
+    if statistics is None:
+        values, mean, std = standardise(flat)
+    else:
+        mean, std = statistics
+        values = (flat - mean) / std
     value = aggregate_values(values, values, torch.arange(k), how, median_dims=(0, 1, 2), frame_dim=size)
     plan = (value * std + mean).reshape(points, size)
     return (run_up_plan(plan, runup) if runup else plan).numpy()
@@ -184,11 +193,12 @@ def main(argv: list[str] | None = None) -> None:
 
     from dataset_builders.build_play_dataset import load_episode_outcomes
     from lerobot_vip.envs.tabletop.tabletop_env import TableTopEnv
-    from lerobot_vip.episode_values import episode_trajectories_from_dataset_root
+    from lerobot_vip.episode_values import episode_trajectories_from_dataset_root, standardise
 
     outcomes = load_episode_outcomes(args.dataset)
     recorded = load_episodes(args.dataset)
     ids, raw = episode_trajectories_from_dataset_root(args.dataset, args.value_points, args.value_key)
+    _, *library_statistics = standardise(raw.float())  # the library's, as the retrieval step standardises
     all_plans = {int(e): raw[i].numpy().reshape(args.value_points, -1) for i, e in enumerate(ids.tolist())}
     cells = []
     for task in args.tasks:
@@ -217,8 +227,9 @@ def main(argv: list[str] | None = None) -> None:
                     wins.append(track_plan(env, mean, args.seed + i, steps))
                 elif mode == "aggregate_plan":
                     drawn = rng.choice(all_positives, size=args.k, replace=False)
+                    chosen = np.stack([plans[d] for d in drawn])  # (k, P, S)
                     plan = aggregate_plan(
-                        np.stack([plans[d] for d in drawn]), args.value_aggregate, args.value_runup
+                        chosen, args.value_aggregate, args.value_runup, tuple(library_statistics)
                     )
                     wins.append(track_plan(env, plan, args.seed + i, steps))
                 else:
