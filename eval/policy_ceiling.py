@@ -197,6 +197,13 @@ def attach_value_statistics(library, config, dataset: Path) -> None:
     library.attach_value_statistics(raw, where=f"'{dataset}'")
 
 
+def ensure_runup_statistics(library, config, dataset: Path) -> None:
+    """What ``--value-runup`` needs: the library's value statistics, recomputed from ``dataset`` for a checkpoint
+    saved before they were kept (``attach_value_statistics``); nothing to do without a run-up or with them."""
+    if config.value_runup and library.value_mean is None:
+        attach_value_statistics(library, config, dataset)
+
+
 def evaluate_checkpoint(
     checkpoint: Path,
     dataset: Path,
@@ -249,8 +256,7 @@ def evaluate_checkpoint(
         )
     library = retrieval.library
     successes = library_outcomes(dataset, library.episode_index)
-    if config.value_runup and library.value_mean is None:
-        attach_value_statistics(library, config, dataset)
+    ensure_runup_statistics(library, config, dataset)
     k = int(k) if k else KnnK.parse(config.knn_k).resolve(len(library))
     rng = np.random.default_rng(draw_seed)
 

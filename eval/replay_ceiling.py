@@ -197,9 +197,13 @@ def main(argv: list[str] | None = None) -> None:
 
     outcomes = load_episode_outcomes(args.dataset)
     recorded = load_episodes(args.dataset)
-    ids, raw = episode_trajectories_from_dataset_root(args.dataset, args.value_points, args.value_key)
-    _, *library_statistics = standardise(raw.float())  # the library's, as the retrieval step standardises
-    all_plans = {int(e): raw[i].numpy().reshape(args.value_points, -1) for i, e in enumerate(ids.tolist())}
+    all_plans, library_statistics = {}, None
+    if any(mode.endswith("plan") for mode in args.modes):  # read the plans only for the modes that track them
+        ids, raw = episode_trajectories_from_dataset_root(args.dataset, args.value_points, args.value_key)
+        library_statistics = tuple(standardise(raw.float())[1:])  # the library's, as the retrieval step's
+        all_plans = {
+            int(e): raw[i].numpy().reshape(args.value_points, -1) for i, e in enumerate(ids.tolist())
+        }
     cells = []
     for task in args.tasks:
         all_positives = [o["episode_index"] for o in outcomes["episodes"] if o["success"][task]]
@@ -210,9 +214,7 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(
                 f"'{args.dataset}' has {len(all_positives)} episodes that do {task}, fewer than --k {args.k}."
             )
-        plans = {
-            e: all_plans[e] for e in all_positives
-        }  # e -> (P, S), the key/value design's v^r before g_psi
+        plans = {e: all_plans[e] for e in all_positives if e in all_plans}  # e -> (P, S), v^r before g_psi
         env = TableTopEnv(task=task, variant=outcomes["variant"], obs_type="state")
         steps = len(recorded[positives[0]]["actions"])
         for mode in args.modes:
@@ -228,9 +230,7 @@ def main(argv: list[str] | None = None) -> None:
                 elif mode == "aggregate_plan":
                     drawn = rng.choice(all_positives, size=args.k, replace=False)
                     chosen = np.stack([plans[d] for d in drawn])  # (k, P, S)
-                    plan = aggregate_plan(
-                        chosen, args.value_aggregate, args.value_runup, tuple(library_statistics)
-                    )
+                    plan = aggregate_plan(chosen, args.value_aggregate, args.value_runup, library_statistics)
                     wins.append(track_plan(env, plan, args.seed + i, steps))
                 else:
                     wins.append(replay(env, recorded[e], args.seed + i, mode))

@@ -93,14 +93,11 @@ def main(argv: list[str] | None = None) -> None:
     if config.value_aggregate not in PROBED_AGGREGATES:
         raise SystemExit(f"'{args.checkpoint}' aggregates its plans by {config.value_aggregate!r}; the probe compares "
                          f"the hand with plans aggregated by one of {PROBED_AGGREGATES}: pass --value-aggregate.")  # fmt: skip
-    from eval.policy_ceiling import attach_value_statistics
+    from eval.policy_ceiling import ensure_runup_statistics
     from lerobot_vip.embedding_library import KnnK
     from lerobot_vip.episode_values import run_up_plan
 
-    if (
-        config.value_runup and retrieval.library.value_mean is None
-    ):  # a checkpoint saved before they were kept
-        attach_value_statistics(retrieval.library, config, args.dataset)
+    ensure_runup_statistics(retrieval.library, config, args.dataset)
 
     episodes = [int(e) for e in retrieval.library.episode_index]
     positives = library_outcomes(args.dataset, retrieval.library.episode_index)[args.task]
