@@ -46,7 +46,7 @@ import torch
 from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from eval.translation_precision import library_separability
-from lerobot_vip.episode_values import BY_DIMS_AGGREGATES, VALUE_AGGREGATES
+from lerobot_vip.episode_values import BY_DIMS_AGGREGATES, RUN_UP_PROGRESS, VALUE_AGGREGATES
 
 PAPER_TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
 BASE_CONDITIONS = ("oracle_k", "oracle_1", "random", "library_mean")
@@ -221,6 +221,7 @@ def evaluate_checkpoint(
     hold_after_plan: bool | None = None,
     value_median_dims: tuple[int, ...] | None = None,
     value_runup: float | None = None,
+    value_runup_progress: str | None = None,
 ) -> dict[str, Any]:
     """Success per task and condition for one checkpoint (see the module docstring)."""
     from lerobot_vip.embedding_library import KnnK
@@ -241,6 +242,7 @@ def evaluate_checkpoint(
             ("hold_after_plan", hold_after_plan),
             ("value_median_dims", None if value_median_dims is None else tuple(value_median_dims)),
             ("value_runup", value_runup),
+            ("value_runup_progress", value_runup_progress),
         )
         if v is not None
     }
@@ -311,6 +313,7 @@ def evaluate_checkpoint(
                     "action_repeat": config.action_repeat,
                     "hold_after_plan": config.hold_after_plan,
                     "value_runup": config.value_runup if config.design == "key_value" else None,
+                    "value_runup_progress": config.value_runup_progress if config.value_runup else None,
                     "success": float(np.mean(results)),
                     "episodes": len(results),
                     "eval_seeds": f"{seed}..{seed + episodes - 1}",
@@ -428,6 +431,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="override: the aggregated plan's start moved this far back along its direction (metres; "
         "ViPConfig.value_runup; inference only)",
     )
+    p.add_argument(
+        "--value-runup-progress",
+        choices=RUN_UP_PROGRESS,
+        default=None,
+        help="override: how far each plan point moves back under --value-runup, by its progress in time after "
+        "the held start or by its projection on the plan's direction (ViPConfig.value_runup_progress)",
+    )
     p.add_argument("--json", type=Path, default=None)
     return p
 
@@ -459,6 +469,7 @@ def main(argv: list[str] | None = None) -> None:
                                 seed=args.seed, k=args.k, value_aggregate=args.value_aggregate,
                                 value_guidance=args.value_guidance, action_repeat=args.action_repeat,
                                 hold_after_plan=args.hold_after_plan, value_runup=args.value_runup,
+                                value_runup_progress=args.value_runup_progress,
                                 value_median_dims=args.value_median_dims)
         )  # fmt: skip
         sep = runs[-1]["separability"]

@@ -48,6 +48,7 @@ from tqdm import tqdm
 
 from eval.policy_ceiling import EVAL_SEED, PAPER_TASKS
 from eval.provenance import provenance, write_result
+from lerobot_vip.episode_values import RUN_UP_PROGRESS
 
 MODES = ("open_loop", "keypoints", "plan", "mean_plan", "aggregate_plan")
 # aggregate_plan: aggregates of the standardised plans alone (medoid reads the keys, code_mean encodes each plan)
@@ -136,12 +137,12 @@ def track_plan(env, plan: np.ndarray, seed: int, steps: int) -> bool:
 
 
 def aggregate_plan(
-    chosen: np.ndarray, how: str, runup: float = 0.0, statistics: tuple | None = None
+    chosen: np.ndarray, how: str, runup: float = 0.0, statistics: tuple | None = None, progress: str = "time"
 ) -> np.ndarray:
     """(k, P, S) raw plans -> (P, S): aggregated as the retrieval step does (on plans standardised by the
     library's ``statistics`` (mean, std), each (P * S,) tensors, or over the k when None: the same for the mean and
     the median, not for distance-based aggregates; the median for x, y, z; ``episode_values.aggregate_values``),
-    un-standardised, then run up by ``runup`` metres."""
+    un-standardised, then run up by ``runup`` metres (``episode_values.run_up_plan`` with ``progress``)."""
     import torch
 
     from lerobot_vip.episode_values import aggregate_values, run_up_plan, standardise
@@ -155,7 +156,7 @@ def aggregate_plan(
         values = (flat - mean) / std
     value = aggregate_values(values, values, torch.arange(k), how, median_dims=(0, 1, 2), frame_dim=size)
     plan = (value * std + mean).reshape(points, size)
-    return (run_up_plan(plan, runup) if runup else plan).numpy()
+    return (run_up_plan(plan, runup, progress=progress) if runup else plan).numpy()
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -185,6 +186,12 @@ def main(argv: list[str] | None = None) -> None:
         type=float,
         default=0.0,
         help="aggregate_plan: the start moved this far back (metres)",
+    )
+    p.add_argument(
+        "--value-runup-progress",
+        choices=RUN_UP_PROGRESS,
+        default="time",
+        help="aggregate_plan: how far each point moves back under --value-runup (ViPConfig.value_runup_progress)",
     )
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
@@ -230,7 +237,13 @@ def main(argv: list[str] | None = None) -> None:
                 elif mode == "aggregate_plan":
                     drawn = rng.choice(all_positives, size=args.k, replace=False)
                     chosen = np.stack([plans[d] for d in drawn])  # (k, P, S)
-                    plan = aggregate_plan(chosen, args.value_aggregate, args.value_runup, library_statistics)
+                    plan = aggregate_plan(
+                        chosen,
+                        args.value_aggregate,
+                        args.value_runup,
+                        library_statistics,
+                        args.value_runup_progress,
+                    )
                     wins.append(track_plan(env, plan, args.seed + i, steps))
                 else:
                     wins.append(replay(env, recorded[e], args.seed + i, mode))
@@ -241,7 +254,11 @@ def main(argv: list[str] | None = None) -> None:
                 | ({"k": args.k} if mode in ("mean_plan", "aggregate_plan") else {})
                 | ({"value_points": args.value_points, "value_key": args.value_key} if "plan" in mode else {})
                 | (
-                    {"value_aggregate": args.value_aggregate, "value_runup": args.value_runup}
+                    {
+                        "value_aggregate": args.value_aggregate,
+                        "value_runup": args.value_runup,
+                        "value_runup_progress": args.value_runup_progress if args.value_runup else None,
+                    }
                     if mode == "aggregate_plan"
                     else {}
                 )

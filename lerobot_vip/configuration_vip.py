@@ -26,6 +26,7 @@ from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
 from lerobot_vip.episode_values import (
     BY_DIMS_AGGREGATES,
     DESIGNS,
+    RUN_UP_PROGRESS,
     VALUE_AGGREGATES,
     VALUE_REPRESENTATIONS,
     VALUE_SMOOTHING_SPACES,
@@ -153,6 +154,10 @@ class ViPConfig(PreTrainedConfig):
             policy that follows the aggregate ends its reach on the object instead of before it; TableTop: metres.
             0 (default) = off (docs/policy_ceiling.md, "A run-up before the plan").
         value_runup_dims: the state dimensions value_runup moves the plan on; default (0, 1), the hand's x, y.
+        value_runup_progress: how much each point of the plan moves back, by its progress along the plan:
+            "time" (default; evenly in time after the held start, the rule the 3 cm were chosen with) or
+            "projection" (its projection on the plan's direction; session 46's goal measurement), equal for a
+            straight plan at constant speed (docs/policy_ceiling.md, "The run-up's two rules").
         knn_smoothing: training on kNN-smoothed embeddings: the probability that a training sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours (what retrieval hands over).
         value_smoothing: training on means of values (key/value design): the probability that a training
@@ -242,6 +247,7 @@ class ViPConfig(PreTrainedConfig):
     value_median_dims: tuple[int, ...] = (0, 1, 2)
     value_runup: float = 0.0
     value_runup_dims: tuple[int, ...] = (0, 1)
+    value_runup_progress: str = "time"
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -325,6 +331,10 @@ class ViPConfig(PreTrainedConfig):
         if not self.value_runup >= 0:
             raise ValueError(
                 f"ViPConfig.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
+            )
+        if self.value_runup_progress not in RUN_UP_PROGRESS:
+            raise ValueError(
+                f"ViPConfig.value_runup_progress={self.value_runup_progress!r}: choose one of {RUN_UP_PROGRESS}."
             )
         if self.value_runup and (
             self.design != "key_value"

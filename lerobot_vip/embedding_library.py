@@ -332,13 +332,14 @@ class EmbeddingLibrary:
         frame_dim: int = 0,
         value_runup: float = 0.0,
         runup_dims: tuple[int, ...] = (0, 1),
+        runup_progress: str = "time",
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """What retrieval of ``rows`` (k,) hands the policy: the mean embedding (D,) (the paper's e^r) and, for a
         key/value library, the aggregated value (V,) (``episode_values.aggregate_values``, guided by
         ``value_guidance``; ``median_dims`` / ``frame_dim`` for "median"); else None. ``value_runup`` d > 0
         then moves the aggregated plan's start d back along its direction (``episode_values.run_up_plan`` on
-        ``runup_dims``, in the value's own units: the plan is un-standardised, reshaped to (P, ``frame_dim``),
-        moved and standardised again)."""
+        ``runup_dims`` with ``runup_progress``, in the value's own units: the plan is un-standardised, reshaped to
+        (P, ``frame_dim``), moved and standardised again)."""
         rows = torch.as_tensor(rows, dtype=torch.long).reshape(-1)
         embedding = self.embeddings.index_select(0, rows).mean(0)
         if self.values is None:
@@ -349,11 +350,11 @@ class EmbeddingLibrary:
             self.values, self._search_keys(), rows, value_aggregate, value_guidance, median_dims, frame_dim
         )
         if value_runup:
-            value = self._run_up(value, value_runup, runup_dims, frame_dim)
+            value = self._run_up(value, value_runup, runup_dims, frame_dim, runup_progress)
         return embedding, value
 
     def _run_up(
-        self, value: torch.Tensor, distance: float, dims: tuple[int, ...], frame_dim: int
+        self, value: torch.Tensor, distance: float, dims: tuple[int, ...], frame_dim: int, progress: str
     ) -> torch.Tensor:
         from lerobot_vip.episode_values import run_up_plan
 
@@ -369,7 +370,7 @@ class EmbeddingLibrary:
                 f"{value.shape[-1]} numbers (value_aggregate='code_mean' and non-trajectory values have no plan)."
             )
         raw = (value * self.value_std + self.value_mean).reshape(-1, frame_dim)  # (P, S) in the state's units
-        moved = run_up_plan(raw, distance, tuple(dims)).reshape(-1)
+        moved = run_up_plan(raw, distance, tuple(dims), progress).reshape(-1)
         return (moved - self.value_mean) / self.value_std
 
     def _prepare(self, query: torch.Tensor) -> torch.Tensor:

@@ -385,22 +385,39 @@ def trimmed_mean(chosen: torch.Tensor, cut: float = 0.25) -> torch.Tensor:
 
 
 RUN_UP_MIN_LENGTH = 0.01  # metres: a plan that moves less has no direction to run up along; left as it is
+# how far along the plan each point is, phi_j, which sets how far it moves back: "time" (its place in time after the
+# held start; the rule the distance was chosen with, docs/policy_ceiling.md "The run-up's two rules") or
+# "projection" (its projection on the plan's direction; session 46's goal measurement)
+RUN_UP_PROGRESS = ("time", "projection")
+HELD_TOLERANCE = 1e-5  # metres: points this close to the first are the held start (a segment window's reach)
 
 
-def run_up_plan(plan: torch.Tensor, distance: float, dims: tuple[int, ...] = (0, 1)) -> torch.Tensor:
+def run_up_plan(
+    plan: torch.Tensor, distance: float, dims: tuple[int, ...] = (0, 1), progress: str = "time"
+) -> torch.Tensor:
     """The plan with its start moved ``distance`` back along its own direction, its end kept: (P, S) -> (P, S).
 
     On the dimensions ``dims`` (TableTop: the hand's x, y, in metres) with p_0 the plan's first point, p_{P-1} its
-    last, u = (p_{P-1} - p_0) / L the unit direction and phi_j = clip(<p_j - p_0, u> / L, 0, 1) each point's
-    progress along it, every point moves by -distance * u * (1 - phi_j): the start (and a segment window's reach,
-    which holds it) by the whole distance, the end not at all, the points between in proportion, so the plan
-    stays the path it was, stretched backwards by ``distance``. A plan shorter than ``RUN_UP_MIN_LENGTH`` is
-    returned unchanged (a copy). Other dimensions (z, the gripper) are untouched."""
+    last, L = |p_{P-1} - p_0| and u = (p_{P-1} - p_0) / L the unit direction, every point moves by
+    -distance * u * (1 - phi_j), where phi_j is the point's progress along the plan:
+
+    - ``progress="time"``: phi_j = (j - h) / (P - 1 - h), clipped to [0, 1], with h the last point of the held
+      start (the points within ``HELD_TOLERANCE`` of p_0: a segment window's reach; h = 0 for a plan that moves
+      at once), so the motion after the hold is stretched backwards evenly in time;
+    - ``progress="projection"``: phi_j = clip(<p_j - p_0, u> / L, 0, 1), the point's projection on u. Equal to
+      "time" for a straight plan at constant speed; an aggregate that doubles back (the median of k plans often
+      does) gets its early points moved by the whole distance, a jump the policy must make at once.
+
+    The start (and a window's reach, which holds it) moves by the whole distance, the end not at all. A plan
+    shorter than ``RUN_UP_MIN_LENGTH`` is returned unchanged (a copy). Other dimensions (z, the gripper) are
+    untouched."""
     if plan.ndim != 2 or not all(0 <= d < plan.shape[1] for d in dims):
         raise ValueError(
             f"run_up_plan needs a (points, state) plan and dims inside its {plan.shape[-1]} state numbers; got shape "
             f"{tuple(plan.shape)} and dims {list(dims)}."
         )
+    if progress not in RUN_UP_PROGRESS:
+        raise ValueError(f"run_up_plan progress={progress!r}: choose one of {RUN_UP_PROGRESS}.")
     out = plan.clone()
     index = torch.as_tensor(list(dims), dtype=torch.long)
     position = plan[:, index].double()  # (P, d)
@@ -409,8 +426,15 @@ def run_up_plan(plan: torch.Tensor, distance: float, dims: tuple[int, ...] = (0,
     if length < RUN_UP_MIN_LENGTH:
         return out
     direction = travel / length  # (d,)
-    progress = (((position - position[0]) @ direction) / length).clamp(0.0, 1.0)  # (P,) phi_j
-    moved = position - distance * direction[None] * (1.0 - progress)[:, None]
+    if progress == "projection":
+        phi = (((position - position[0]) @ direction) / length).clamp(0.0, 1.0)  # (P,)
+    else:
+        away = torch.linalg.vector_norm(position - position[0], dim=1) > HELD_TOLERANCE  # (P,)
+        # h, the last point of the held start (the plan moves, so some point is away)
+        held = int(torch.nonzero(away)[0]) - 1
+        steps = torch.arange(len(position), dtype=torch.float64)
+        phi = ((steps - held) / (len(position) - 1 - held)).clamp(0.0, 1.0)  # (P,)
+    moved = position - distance * direction[None] * (1.0 - phi)[:, None]
     out[:, index] = moved.to(plan.dtype)
     return out
 

@@ -45,6 +45,7 @@ from lerobot_vip.embedding_provenance import check_encoder, read_embedding_recor
 from lerobot_vip.episode_values import (
     DESIGNS,
     OBS_EPISODE_VALUE,
+    RUN_UP_PROGRESS,
     VALUE_AGGREGATES,
     VALUE_SMOOTHING_SPACES,
     check_value_guidance,
@@ -73,6 +74,7 @@ RETRIEVAL_SETTINGS = (
     "value_frame_dim",
     "value_runup",
     "value_runup_dims",
+    "value_runup_progress",
 )
 
 
@@ -82,9 +84,14 @@ def _median_dims(settings: dict[str, Any]) -> tuple[int, ...] | None:
     return None if dims is None else tuple(dims)
 
 
-def _runup(settings: dict[str, Any]) -> tuple[float, tuple[int, ...]]:
-    """The settings' run-up distance and dimensions (a step saved before they existed has neither: 0, (0, 1))."""
-    return float(settings.get("value_runup") or 0.0), tuple(settings.get("value_runup_dims") or (0, 1))
+def _runup(settings: dict[str, Any]) -> tuple[float, tuple[int, ...], str]:
+    """The settings' run-up distance, dimensions and progress rule (a step saved before they existed has none:
+    0, (0, 1), "time")."""
+    return (
+        float(settings.get("value_runup") or 0.0),
+        tuple(settings.get("value_runup_dims") or (0, 1)),
+        str(settings.get("value_runup_progress") or "time"),
+    )
 
 
 # Retrieval settings of the most recently loaded ViPPolicy checkpoint in this process. `lerobot-eval
@@ -145,6 +152,8 @@ class ViPPromptRetrievalStep(ProcessorStep):
         value_runup, value_runup_dims: d (the value's units, metres in TableTop) and the dimensions it acts on:
             the aggregated plan's start moved d back along its own direction (``episode_values.run_up_plan``;
             0 = off), needing the library's value statistics (saved with the library since they were kept).
+        value_runup_progress: how far along the plan each point counts for the run-up, "time" or "projection"
+            (``episode_values.RUN_UP_PROGRESS``).
         knn_smoothing: training only (batches with ``episode_index``): the probability that a sample's e^r is
             replaced by the mean of its episode's k nearest library neighbours, what retrieval hands over.
         value_smoothing: training only, key/value design: the probability that a sample's value v^r is replaced
@@ -172,6 +181,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
     value_frame_dim: int = 0
     value_runup: float = 0.0
     value_runup_dims: tuple[int, ...] = (0, 1)
+    value_runup_progress: str = "time"
     knn_smoothing: float = 0.0
     value_smoothing: float = 0.0
     value_smoothing_space: str = "value"
@@ -209,6 +219,11 @@ class ViPPromptRetrievalStep(ProcessorStep):
         if not self.value_runup >= 0:
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
+            )
+        if self.value_runup_progress not in RUN_UP_PROGRESS:
+            raise ValueError(
+                f"ViPPromptRetrievalStep.value_runup_progress={self.value_runup_progress!r}: choose one of "
+                f"{RUN_UP_PROGRESS}."
             )
         if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
             raise ValueError(
@@ -318,7 +333,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
         """What retrieving the library ``rows`` (k,) hands the policy (retrieval and the oracle conditions alike)."""
         s = s or self.settings()
         library = self._require_library(s["similarity"])
-        runup, runup_dims = _runup(s)
+        runup, runup_dims, runup_progress = _runup(s)
         embedding, value = library.conditioning(
             rows,
             s["value_aggregate"],
@@ -327,6 +342,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             int(s["value_frame_dim"] or 0),
             runup,
             runup_dims,
+            runup_progress,
         )
         if self.design == "key_value":
             if value is None:
@@ -407,6 +423,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             "value_frame_dim": self.value_frame_dim,
             "value_runup": self.value_runup,
             "value_runup_dims": list(self.value_runup_dims),
+            "value_runup_progress": self.value_runup_progress,
             "knn_smoothing": self.knn_smoothing,
             "value_smoothing": self.value_smoothing,
             "value_smoothing_space": self.value_smoothing_space,
@@ -736,6 +753,7 @@ def make_vip_pre_post_processors(
         value_frame_dim=config.value_frame_dim,
         value_runup=config.value_runup,
         value_runup_dims=tuple(config.value_runup_dims),
+        value_runup_progress=config.value_runup_progress,
         knn_smoothing=config.knn_smoothing,
         value_smoothing=config.value_smoothing,
         value_smoothing_space=config.value_smoothing_space,

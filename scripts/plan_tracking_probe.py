@@ -35,6 +35,7 @@ from eval.policy_ceiling import EVAL_SEED, condition_rows, library_outcomes
 from eval.provenance import provenance, write_result
 from eval.rollouts import SavedPolicy
 from lerobot_vip.envs.tabletop import tabletop_env
+from lerobot_vip.episode_values import RUN_UP_PROGRESS
 
 PROBED_AGGREGATES = ("mean", "median", "trimmed_mean")  # the ones that commute with the value standardisation
 
@@ -79,12 +80,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--value-aggregate", choices=PROBED_AGGREGATES, default=None)
     p.add_argument("--hold-after-plan", action=argparse.BooleanOptionalAction, default=None)
     p.add_argument("--value-runup", type=float, default=None, help="override ViPConfig.value_runup (metres)")
+    p.add_argument(
+        "--value-runup-progress", choices=RUN_UP_PROGRESS, default=None,
+        help="override ViPConfig.value_runup_progress",
+    )  # fmt: skip
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
 
     frames = window_frames(args.dataset)
     overrides = {"value_aggregate": args.value_aggregate, "hold_after_plan": args.hold_after_plan,
-                 "value_runup": args.value_runup}  # fmt: skip
+                 "value_runup": args.value_runup, "value_runup_progress": args.value_runup_progress}  # fmt: skip
     saved = SavedPolicy(args.checkpoint, {n: v for n, v in overrides.items() if v is not None})
     retrieval, config = saved.retrieval, saved.config
     if retrieval is None or config.value_key != "observation.segment_state":
@@ -121,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
 
     tabletop_env.TableTopEnv.step = step
     result = {"task": args.task, "variant": args.variant, "k": k, "value_aggregate": config.value_aggregate,
-              "value_runup": config.value_runup,
+              "value_runup": config.value_runup, "value_runup_progress": config.value_runup_progress,
               "hold_after_plan": config.hold_after_plan, "episodes": args.episodes, "steps": steps, "conditions": {}}  # fmt: skip
     try:
         for condition, count in (("oracle_1", 1), ("oracle_k", k)):
@@ -143,7 +148,10 @@ def main(argv: list[str] | None = None) -> None:
                 plan = aggregate_plan(chosen, config.value_aggregate, tuple(config.value_median_dims))
                 if config.value_runup:
                     plan = run_up_plan(
-                        torch.as_tensor(plan), config.value_runup, tuple(config.value_runup_dims)
+                        torch.as_tensor(plan),
+                        config.value_runup,
+                        tuple(config.value_runup_dims),
+                        config.value_runup_progress,
                     ).numpy()
                 plans.append(plan)
             # an episode that ended before the plan did keeps its last position (the hand no longer moves)

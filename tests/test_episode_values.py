@@ -200,6 +200,29 @@ def test_the_run_up_moves_the_plans_start_back_along_its_direction_and_keeps_its
     assert torch.equal(run_up_plan(still, 0.05), still)
     with pytest.raises(ValueError, match="dims inside its 4 state numbers"):
         run_up_plan(plan, 0.05, dims=(4,))
+    # a straight plan at constant speed: both progress rules are the same stretch
+    torch.testing.assert_close(run_up_plan(plan, 0.05, progress="projection"), moved)
+    with pytest.raises(ValueError, match="progress='speed': choose one of"):
+        run_up_plan(plan, 0.05, progress="speed")
+
+
+def test_the_run_up_by_time_stretches_a_plan_that_doubles_back_evenly_and_by_projection_jumps():
+    """A median of k plans can move back before it moves on: after the held start (points 0-1) x goes
+    0 -> -0.02 -> 0.1. By time each point after the hold moves back by d (1 - its share of the time); by projection
+    the point behind the start counts as progress 0 and moves back by the whole d."""
+    xs = [0.0, 0.0, -0.02, 0.1]
+    plan = torch.tensor([[x, 0.3] for x in xs])  # (4, 2)
+    by_time = run_up_plan(plan, 0.04, progress="time")
+    torch.testing.assert_close(
+        by_time[:, 0], torch.tensor([-0.04, -0.04, -0.02 - 0.02, 0.1])
+    )  # phi 0, 0, 1/2, 1
+    by_projection = run_up_plan(plan, 0.04, progress="projection")
+    torch.testing.assert_close(
+        by_projection[:, 0], torch.tensor([-0.04, -0.04, -0.06, 0.1])
+    )  # phi 0, 0, 0, 1
+    # a plan with no held start (an episode's): progress counts from its first point
+    moving = torch.tensor([[0.0, 0.0], [0.05, 0.0], [0.1, 0.0]])
+    torch.testing.assert_close(run_up_plan(moving, 0.02)[:, 0], torch.tensor([-0.02, 0.04, 0.1]))
 
 
 def test_the_library_runs_up_the_aggregated_plan_in_its_own_units():

@@ -191,7 +191,8 @@ def test_key_value_conditions_run_through_lerobot_rollout(key_value_checkpoint):
         checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1, value_aggregate="median",
         value_runup=0.05,
     )  # fmt: skip
-    assert runup["cells"][0]["value_runup"] == 0.05
+    assert runup["cells"][0]["value_runup"] == 0.05 and runup["cells"][0]["value_runup_progress"] == "time"
+    assert cell["value_runup_progress"] is None  # no run-up, no rule
     with pytest.raises(ValueError, match="--value-runup must be >= 0"):
         evaluate_checkpoint(checkpoint, play, 1, ("turn_faucet_left",), ["oracle_k"], episodes=1, draws=1,
                             value_runup=-0.01)  # fmt: skip

@@ -434,6 +434,7 @@ def test_the_run_up_reaches_a_saved_and_reloaded_step_with_the_librarys_statisti
         (dict(value_runup=-0.01), "value_runup must be >= 0"),
         (dict(value_runup=0.05, design="paper"), "needs design='key_value'"),
         (dict(value_runup=0.05, value_aggregate="code_mean"), "an aggregate other than 'code_mean'"),
+        (dict(value_runup=0.05, value_runup_progress="speed"), "value_runup_progress='speed': choose one of"),
     ):
         with pytest.raises(ValueError, match=match):
             ViPConfig(**bad)
@@ -445,6 +446,19 @@ def test_the_run_up_reaches_a_saved_and_reloaded_step_with_the_librarys_statisti
         )
     with pytest.raises(ValueError, match="value_runup must be >= 0"):
         make_step(library, encoder_dir, design="key_value", value_runup=-1.0)
+    with pytest.raises(ValueError, match="value_runup_progress='speed'"):
+        make_step(library, encoder_dir, design="key_value", value_runup=0.05, value_runup_progress="speed")
+    # the rule travels with the saved step; "projection" hands over that rule's plan
+    assert step.value_runup_progress == "time"
+    by_projection = make_step(library, encoder_dir, design="key_value", value_runup=0.05,
+                              value_runup_progress="projection", value_aggregate="mean",
+                              value_frame_dim=config.value_frame_dim)  # fmt: skip
+    expected = (
+        run_up_plan(raw, 0.05, progress="projection").reshape(-1) - library.value_mean
+    ) / library.value_std
+    torch.testing.assert_close(
+        by_projection.conditioning_for_rows(rows)[OBS_EPISODE_VALUE], expected, atol=1e-4, rtol=0
+    )
 
 
 @pytest.mark.parametrize(("aggregate", "guidance"), [("mean", 1.0), ("medoid", 1.0), ("mean", 2.5)])
