@@ -26,10 +26,10 @@ from lerobot_vip.embedding_library import DEFAULT_KNN_K, SIMILARITIES, KnnK
 from lerobot_vip.episode_values import (
     BY_DIMS_AGGREGATES,
     DESIGNS,
-    RUN_UP_PROGRESS,
     VALUE_AGGREGATES,
     VALUE_REPRESENTATIONS,
     VALUE_SMOOTHING_SPACES,
+    check_runup_progress,
     check_value_guidance,
 )
 from lerobot_vip.knn_index import INDEX_KINDS
@@ -332,10 +332,7 @@ class ViPConfig(PreTrainedConfig):
             raise ValueError(
                 f"ViPConfig.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
             )
-        if self.value_runup_progress not in RUN_UP_PROGRESS:
-            raise ValueError(
-                f"ViPConfig.value_runup_progress={self.value_runup_progress!r}: choose one of {RUN_UP_PROGRESS}."
-            )
+        check_runup_progress(self.value_runup_progress, "ViPConfig.value_runup_progress")
         if self.value_runup and (
             self.design != "key_value"
             or self.value_representation != "trajectory"

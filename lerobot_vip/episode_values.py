@@ -392,6 +392,12 @@ RUN_UP_PROGRESS = ("time", "projection")
 HELD_TOLERANCE = 1e-5  # metres: points this close to the first are the held start (a segment window's reach)
 
 
+def check_runup_progress(progress: str, setting: str) -> None:
+    """Refuse a run-up progress rule not in ``RUN_UP_PROGRESS`` (``setting`` names it in the message)."""
+    if progress not in RUN_UP_PROGRESS:
+        raise ValueError(f"{setting}={progress!r}: choose one of {RUN_UP_PROGRESS}.")
+
+
 def run_up_plan(
     plan: torch.Tensor, distance: float, dims: tuple[int, ...] = (0, 1), progress: str = "time"
 ) -> torch.Tensor:
@@ -416,8 +422,7 @@ def run_up_plan(
             f"run_up_plan needs a (points, state) plan and dims inside its {plan.shape[-1]} state numbers; got shape "
             f"{tuple(plan.shape)} and dims {list(dims)}."
         )
-    if progress not in RUN_UP_PROGRESS:
-        raise ValueError(f"run_up_plan progress={progress!r}: choose one of {RUN_UP_PROGRESS}.")
+    check_runup_progress(progress, "run_up_plan progress")
     out = plan.clone()
     index = torch.as_tensor(list(dims), dtype=torch.long)
     position = plan[:, index].double()  # (P, d)

@@ -45,9 +45,9 @@ from lerobot_vip.embedding_provenance import check_encoder, read_embedding_recor
 from lerobot_vip.episode_values import (
     DESIGNS,
     OBS_EPISODE_VALUE,
-    RUN_UP_PROGRESS,
     VALUE_AGGREGATES,
     VALUE_SMOOTHING_SPACES,
+    check_runup_progress,
     check_value_guidance,
     episode_values_from_dataset_root,
     scene_changes_from_dataset_root,
@@ -220,11 +220,7 @@ class ViPPromptRetrievalStep(ProcessorStep):
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_runup must be >= 0 (a distance; 0 = off), got {self.value_runup}."
             )
-        if self.value_runup_progress not in RUN_UP_PROGRESS:
-            raise ValueError(
-                f"ViPPromptRetrievalStep.value_runup_progress={self.value_runup_progress!r}: choose one of "
-                f"{RUN_UP_PROGRESS}."
-            )
+        check_runup_progress(self.value_runup_progress, "ViPPromptRetrievalStep.value_runup_progress")
         if self.value_smoothing_space not in VALUE_SMOOTHING_SPACES:
             raise ValueError(
                 f"ViPPromptRetrievalStep.value_smoothing_space={self.value_smoothing_space!r}: choose one of "
