@@ -237,3 +237,37 @@ def test_the_tracking_picture_draws_each_result_and_refuses_what_it_cannot_draw(
     bare.write_text(json.dumps({**result, "conditions": {"oracle_k": {"success": 0.5}}}))
     with pytest.raises(SystemExit, match="mean paths"):
         picture([str(tmp_path / "other.png"), str(bare)])
+
+
+def test_the_window_key_probe_embeds_each_windows_segment_in_the_librarys_row_order(
+    play, windows, encoder_dir, tmp_path
+):
+    """scripts/window_key_separability.py: with the encoder that built the library, its keys are the library's
+    own (row by row); it writes the separability once and refuses to overwrite it."""
+    import pyarrow.parquet as pq
+
+    from lerobot_vip.encoders import load_video_encoder
+    from scripts.window_key_separability import main as probe
+    from scripts.window_key_separability import window_keys
+
+    table = pq.read_table(
+        next(windows.glob("data/*/*.parquet")), columns=["episode_index", "observation.video_embedding"]
+    )
+    episodes = table.column("episode_index").to_numpy()
+    embeddings = np.stack(table.column("observation.video_embedding").to_numpy(zero_copy_only=False))
+    stored = np.stack([embeddings[np.flatnonzero(episodes == w)[0]] for w in range(4)])  # (4, D)
+    outcomes = load_episode_outcomes(windows)["episodes"]
+    keys = window_keys(play, outcomes, load_video_encoder(str(encoder_dir)), L)
+    np.testing.assert_allclose(keys, stored, atol=1e-6)
+    with pytest.raises(SystemExit, match="not a window"):
+        window_keys(
+            play, outcomes[:2], load_video_encoder(str(encoder_dir)), L
+        )  # play episode 1 is not in it
+    out = tmp_path / "keys.json"
+    args = ["--play", str(play), "--windows", str(windows), "--encoder", str(encoder_dir), "--k", "2"]
+    probe([*args, "--json", str(out)])
+    result = json.loads(out.read_text())
+    assert result["library_size"] == 4 and result["k"] == 2
+    assert set(result) >= {"close_drawer", "push_cup_forward", "turn_faucet_right", "mean_pairwise_cosine"}
+    with pytest.raises(SystemExit, match="exists"):
+        probe([*args, "--json", str(out)])
