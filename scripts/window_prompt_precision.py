@@ -1,0 +1,106 @@
+"""Translation precision of human prompts against a segment-window library, under a given encoder (issue 9 -> the bridge).
+
+success(p) on the windows libraries (docs/policy_ceiling.md, session 49) says what precision retrieval must reach over
+the top k = 3% of the windows; this probe says what the encoder gives there. Each window is keyed by f_theta of its
+segment alone (``scripts.window_key_separability.window_keys``), each held-out human prompt x^h by f_theta(x^h); the
+top k windows by cosine are retrieved and the precision is the share that do the prompt's task (evaluation-only
+labels), against the task's base rate (a random ranking's precision). Prompts come from a
+``dataset_builders.build_human_videos`` folder's ``prompts_<tier>`` splits (in-workspace prompts only where filmed in
+the library's variant).
+
+    PYTHONPATH=. python -m scripts.window_prompt_precision --play outputs/play3000_v1 --windows outputs/win3000_v1 \
+        --encoder outputs/encoders/vip --human outputs/human --json outputs/window_prompts_v1.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from dataset_builders.build_play_dataset import load_episode_outcomes
+from scripts.window_key_separability import TASKS, window_keys
+
+
+def unit(x: np.ndarray) -> np.ndarray:
+    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+
+
+def prompt_precision(
+    keys: np.ndarray, successes: dict[str, np.ndarray], prompts: list[tuple[str, np.ndarray]], k: int
+) -> dict[str, dict]:
+    """task -> {precision (mean over its prompts), per_prompt, base_rate} for (task, prompt embedding) pairs."""
+    library = unit(keys)  # (W, D)
+    out: dict[str, dict] = {}
+    for task in TASKS:
+        rows = [z for t, z in prompts if t == task]
+        if not rows:
+            continue
+        top = np.argsort(-(unit(np.stack(rows)) @ library.T), axis=1, kind="stable")[:, :k]  # (P, k)
+        per_prompt = successes[task][top].mean(axis=1)
+        out[task] = {
+            "precision": float(per_prompt.mean()),
+            "per_prompt": [float(x) for x in per_prompt],
+            "base_rate": float(successes[task].mean()),
+            "lift": float(per_prompt.mean() / max(successes[task].mean(), 1e-12)),
+        }
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--play", type=Path, required=True, help="the play dataset the windows were cut from")
+    p.add_argument(
+        "--windows", type=Path, required=True, help="the windows library (its labels and row order)"
+    )
+    p.add_argument("--encoder", required=True, help="f_theta, for the windows' segments and the prompts")
+    p.add_argument(
+        "--human", type=Path, required=True, help="a build_human_videos folder (its prompt splits)"
+    )
+    p.add_argument("--tiers", nargs="+", default=["wild", "workspace"])
+    p.add_argument("--k-fraction", type=float, default=0.03, help="top k = this share of the windows (3%%)")
+    p.add_argument("--segment-length", type=int, default=20)
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    if args.json is not None and args.json.exists():
+        sys.exit(f"'{args.json}' exists: choose another --json or move it away.")
+
+    from lerobot_vip.encoders import load_video_encoder
+    from lerobot_vip.human_video_dataset import load_human_videos
+
+    encoder = load_video_encoder(args.encoder)
+    labels = load_episode_outcomes(args.windows)
+    outcomes, variant = labels["episodes"], labels.get("variant")
+    keys = window_keys(args.play, outcomes, encoder, args.segment_length)
+    successes = {t: np.array([bool(o["success"][t]) for o in outcomes]) for t in TASKS}
+    k = max(1, round(args.k_fraction * len(keys)))
+    result = {"k": k, "library_size": len(keys), "variant": variant, "encoder": args.encoder, "tiers": {}}
+    for tier in args.tiers:
+        prompts = []
+        for item in load_human_videos(args.human, split=f"prompts_{tier}"):
+            filmed_in = (item.get("style") or {}).get("tabletop_variant")
+            if item.get("robot_task") in TASKS and (tier != "workspace" or filmed_in in (None, variant)):
+                prompts.append((item["robot_task"], np.asarray(encoder.encode(item["frames"]), np.float64)))
+        if not prompts:
+            sys.exit(
+                f"'{args.human}' has no {tier} prompts of {TASKS} (variant {variant}): build them first."
+            )
+        result["tiers"][tier] = prompt_precision(keys, successes, prompts, k)
+        for task, r in result["tiers"][tier].items():
+            print(
+                f"{tier:<9} {task:<18} precision@{k} {r['precision']:.3f} (base {r['base_rate']:.3f}, "
+                f"lift {r['lift']:.1f}x, {len(r['per_prompt'])} prompts)"
+            )
+    if args.json is not None:
+        command = "python -m scripts.window_prompt_precision " + " ".join(
+            argv if argv is not None else sys.argv[1:]
+        )
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"command": command, **result}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
