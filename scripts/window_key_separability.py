@@ -52,25 +52,48 @@ def window_keys(play: Path, windows_outcomes: list[dict], encoder, segment_lengt
     return np.stack(keys)
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def window_library_parser(description: str, encoder_help: str) -> argparse.ArgumentParser:
+    """The arguments every window-key probe takes: the play data, the windows library, the encoder, --json."""
+    p = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--play", type=Path, required=True, help="the play dataset the windows were cut from")
     p.add_argument(
         "--windows", type=Path, required=True, help="the windows library (its labels and row order)"
     )
-    p.add_argument("--encoder", required=True, help="the encoder whose keys are measured")
+    p.add_argument("--encoder", required=True, help=encoder_help)
     p.add_argument("--segment-length", type=int, default=20)
-    p.add_argument("--k", type=int, default=10, help="neighbours of the self-kNN precision")
-    p.add_argument("--json", type=Path, default=None)
-    args = p.parse_args(argv)
+    p.add_argument("--json", type=Path, default=None, help="the result as JSON (refused if it exists)")
+    return p
+
+
+def load_window_library(args: argparse.Namespace):
+    """(encoder, the windows' labels file, keys (W, D), task -> (W,) bool) for parsed probe arguments; an existing
+    --json is refused before any work."""
     if args.json is not None and args.json.exists():
         sys.exit(f"'{args.json}' exists: choose another --json or move it away.")
-
     from lerobot_vip.encoders import load_video_encoder
 
-    outcomes = load_episode_outcomes(args.windows)["episodes"]
-    keys = window_keys(args.play, outcomes, load_video_encoder(args.encoder), args.segment_length)
+    encoder = load_video_encoder(args.encoder)
+    labels = load_episode_outcomes(args.windows)
+    outcomes = labels["episodes"]
+    keys = window_keys(args.play, outcomes, encoder, args.segment_length)
     successes = {t: np.array([bool(o["success"][t]) for o in outcomes]) for t in TASKS}
+    return encoder, labels, keys, successes
+
+
+def write_result(module: str, argv: list[str] | None, path: Path | None, result: dict) -> None:
+    """``result`` with the command that made it, as JSON at ``path`` (nothing when None)."""
+    if path is None:
+        return
+    command = f"python -m {module} " + " ".join(argv if argv is not None else sys.argv[1:])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"command": command, **result}, indent=1))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = window_library_parser(__doc__, "the encoder whose keys are measured")
+    p.add_argument("--k", type=int, default=10, help="neighbours of the self-kNN precision")
+    args = p.parse_args(argv)
+    _, _, keys, successes = load_window_library(args)
     result = library_separability(keys, successes, k=args.k, tasks=TASKS)
     print(f"mean pairwise cosine {result['mean_pairwise_cosine']:.3f} ({len(keys)} windows)")
     for t in TASKS:
@@ -78,12 +101,7 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"  {t:<18} self-kNN {r['precision']:.3f} (base {r['base_rate']:.3f}, {r['positives']} positives)"
         )
-    if args.json is not None:
-        command = "python -m scripts.window_key_separability " + " ".join(
-            argv if argv is not None else sys.argv[1:]
-        )
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"command": command, "encoder": args.encoder, **result}, indent=1))
+    write_result("scripts.window_key_separability", argv, args.json, {"encoder": args.encoder, **result})
 
 
 if __name__ == "__main__":

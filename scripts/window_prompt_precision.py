@@ -14,15 +14,12 @@ the library's variant).
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from dataset_builders.build_play_dataset import load_episode_outcomes
-from scripts.window_key_separability import TASKS, window_keys
+from scripts.window_key_separability import TASKS, load_window_library, window_library_parser, write_result
 
 
 def unit(x: np.ndarray) -> np.ndarray:
@@ -51,31 +48,17 @@ def prompt_precision(
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--play", type=Path, required=True, help="the play dataset the windows were cut from")
-    p.add_argument(
-        "--windows", type=Path, required=True, help="the windows library (its labels and row order)"
-    )
-    p.add_argument("--encoder", required=True, help="f_theta, for the windows' segments and the prompts")
+    p = window_library_parser(__doc__, "f_theta, for the windows' segments and the prompts")
     p.add_argument(
         "--human", type=Path, required=True, help="a build_human_videos folder (its prompt splits)"
     )
     p.add_argument("--tiers", nargs="+", default=["wild", "workspace"])
     p.add_argument("--k-fraction", type=float, default=0.03, help="top k = this share of the windows (3%%)")
-    p.add_argument("--segment-length", type=int, default=20)
-    p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
-    if args.json is not None and args.json.exists():
-        sys.exit(f"'{args.json}' exists: choose another --json or move it away.")
-
-    from lerobot_vip.encoders import load_video_encoder
+    encoder, labels, keys, successes = load_window_library(args)
     from lerobot_vip.human_video_dataset import load_human_videos
 
-    encoder = load_video_encoder(args.encoder)
-    labels = load_episode_outcomes(args.windows)
-    outcomes, variant = labels["episodes"], labels.get("variant")
-    keys = window_keys(args.play, outcomes, encoder, args.segment_length)
-    successes = {t: np.array([bool(o["success"][t]) for o in outcomes]) for t in TASKS}
+    variant = labels.get("variant")
     k = max(1, round(args.k_fraction * len(keys)))
     result = {"k": k, "library_size": len(keys), "variant": variant, "encoder": args.encoder, "tiers": {}}
     for tier in args.tiers:
@@ -94,12 +77,7 @@ def main(argv: list[str] | None = None) -> None:
                 f"{tier:<9} {task:<18} precision@{k} {r['precision']:.3f} (base {r['base_rate']:.3f}, "
                 f"lift {r['lift']:.1f}x, {len(r['per_prompt'])} prompts)"
             )
-    if args.json is not None:
-        command = "python -m scripts.window_prompt_precision " + " ".join(
-            argv if argv is not None else sys.argv[1:]
-        )
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"command": command, **result}, indent=1))
+    write_result("scripts.window_prompt_precision", argv, args.json, result)
 
 
 if __name__ == "__main__":
