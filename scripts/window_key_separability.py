@@ -24,14 +24,17 @@ from tqdm import tqdm
 
 from dataset_builders.build_play_dataset import load_episode_outcomes
 from dataset_builders.build_segment_windows import CAMERA, read_play_episodes
-from eval.translation_precision import library_separability
-
-TASKS = ("close_drawer", "push_cup_forward", "turn_faucet_right")
+from eval.translation_precision import TASKS, library_separability
 
 
 def window_keys(play: Path, windows_outcomes: list[dict], encoder, segment_length: int) -> np.ndarray:
     """(W, D) f_theta of each window's segment, in the windows library's row order (checked against each
     window's ``source_episode`` and ``segment``)."""
+    if windows_outcomes and "source_episode" not in windows_outcomes[0]:
+        sys.exit(
+            "The --windows labels name no source episode: pass a library built by "
+            "dataset_builders.build_segment_windows, not a play dataset."
+        )
     order = {(o["source_episode"], o["segment"]): i for i, o in enumerate(windows_outcomes)}
     keys: list[np.ndarray | None] = [None] * len(order)
     L = segment_length

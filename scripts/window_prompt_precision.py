@@ -19,32 +19,31 @@ from pathlib import Path
 
 import numpy as np
 
-from scripts.window_key_separability import TASKS, load_window_library, window_library_parser, write_result
-
-
-def unit(x: np.ndarray) -> np.ndarray:
-    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+from eval.translation_precision import TASKS, translation_precision
+from scripts.window_key_separability import load_window_library, window_library_parser, write_result
 
 
 def prompt_precision(
     keys: np.ndarray, successes: dict[str, np.ndarray], prompts: list[tuple[str, np.ndarray]], k: int
 ) -> dict[str, dict]:
-    """task -> {precision (mean over its prompts), per_prompt, base_rate} for (task, prompt embedding) pairs."""
-    library = unit(keys)  # (W, D)
-    out: dict[str, dict] = {}
-    for task in TASKS:
-        rows = [z for t, z in prompts if t == task]
-        if not rows:
-            continue
-        top = np.argsort(-(unit(np.stack(rows)) @ library.T), axis=1, kind="stable")[:, :k]  # (P, k)
-        per_prompt = successes[task][top].mean(axis=1)
-        out[task] = {
-            "precision": float(per_prompt.mean()),
-            "per_prompt": [float(x) for x in per_prompt],
-            "base_rate": float(successes[task].mean()),
-            "lift": float(per_prompt.mean() / max(successes[task].mean(), 1e-12)),
+    """task -> {precision (mean over its prompts), per_prompt, base_rate, lift} for (task, prompt embedding) pairs:
+    ``eval.translation_precision.translation_precision`` on the cosine of each prompt with each window's key."""
+
+    def unit(x: np.ndarray) -> np.ndarray:
+        return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-12)
+
+    scores = unit(np.stack([z for _, z in prompts])) @ unit(keys).T  # (P, W) cosines
+    cells = translation_precision(scores, [t for t, _ in prompts], successes, k)
+    return {
+        task: {
+            "precision": cells[task]["precision"],
+            "per_prompt": cells[task]["precision_per_prompt"],
+            "base_rate": cells[task]["base_rate"],
+            "lift": cells[task]["lift"],
         }
-    return out
+        for task in TASKS
+        if task in cells
+    }
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -263,6 +263,8 @@ def test_the_window_key_probe_embeds_each_windows_segment_in_the_librarys_row_or
         window_keys(
             play, outcomes[:2], load_video_encoder(str(encoder_dir)), L
         )  # play episode 1 is not in it
+    with pytest.raises(SystemExit, match="build_segment_windows"):  # a play dataset given as the windows
+        window_keys(play, load_episode_outcomes(play)["episodes"], load_video_encoder(str(encoder_dir)), L)
     out = tmp_path / "keys.json"
     args = ["--play", str(play), "--windows", str(windows), "--encoder", str(encoder_dir), "--k", "2"]
     probe([*args, "--json", str(out)])
